@@ -124,3 +124,212 @@ def assumptions(prosthesis: dict | None = None) -> dict:
 
 def value(key: str):
     return SIM_ASSUMPTIONS[key]["value"]
+
+
+# --- the rig -------------------------------------------------------------------------------------
+# The imperfections of the real GSE rig as named, switchable parts. ``rig="ideal"`` turns every part
+# off (the model as it was before these parts existed); ``rig="realistic"`` (the default) turns them
+# all on. Each parameter: value, unit, range [lo, hi] (for an uncertain value: the span a
+# sensitivity study draws from), its source, and whether it is an estimate. Joint indices are the
+# PTSR's joints 1–6 (1–2 base and shoulder, 3 elbow, 4–6 wrist).
+
+RIG_PARTS: dict[str, dict] = {
+    "drive_compliance": {
+        "description": "harmonic-drive joint elasticity between motor and link (Spong's flexible-joint model): "
+                       "τ_link = K·(θ_m − q) + D·(θ̇_m − q̇); the reflected rotor inertia (gse.robot armature) moves "
+                       "to the motor side; joint friction acts on the motor side",
+        "parameters": {
+            "drive_stiffness_nm_per_rad": {
+                "value": [5.4e4, 5.4e4, 2.0e4, 0.67e4, 0.67e4, 0.67e4], "unit": "N·m/rad",
+                "range": [[5.4e4, 1.0e5], [5.4e4, 1.0e5], [1.3e4, 4.4e4], [0.47e4, 1.3e4], [0.47e4, 1.3e4], [0.47e4, 1.3e4]],
+                "estimate": True,
+                "source": "Harmonic Drive CSF/CSG component-set catalogues: torsional stiffness K1 (below T1) … K3 (above T2) "
+                          "of the size a UR10-class arm of these rated torques uses — size 32 at the base and shoulder "
+                          "(K1 ≈ 5.4×10⁴ N·m/rad), 25 at the elbow (≈ 2×10⁴), 17 in the wrist (≈ 0.67×10⁴); the "
+                          "low-load K1 is the nominal because the rig's joint torques stay far below the rated T2. The "
+                          "RT-Sim robot's drives are not published: the size class is an estimate"},
+            "drive_damping_ratio": {
+                "value": 0.1, "unit": "1", "range": [0.03, 0.2], "estimate": True,
+                "source": "estimate: structural damping of a harmonic drive's flexspline, ζ of the motor–link mode "
+                          "(identified flexible-joint robots report ζ ≈ 0.05–0.2); D = 2ζ√(K·J_m)"},
+        },
+    },
+    "control_loop": {
+        "description": "the robot controller's sample-and-hold and its latency: the law runs every control period "
+                       "on measurements that are `latency` old; its torque is held over the period",
+        "parameters": {
+            "control_latency_ms": {
+                "value": 0.5, "unit": "ms", "range": [0.5, 1.0], "estimate": True,
+                "source": "estimate: the law samples at the start of each 1 ms period and its torque reaches the drives "
+                          "after the computation, within the period (a synchronous real-time loop: half a period "
+                          "here, rounded to physics steps); the 6-axis sensor's acquisition box (SRI M8128 class) "
+                          "streams at ≥ 1 kHz. Measured: with the drive compliance on, a whole period (1 ms) or more "
+                          "makes the controllers' K2 (K2/J_m ≈ 1000 s⁻¹ at joints 3–5) chatter at ≈ 185 Hz against "
+                          "the torque limits (27–35 % saturation at joints 3–5, 7E7, 1.0 m/s, position control)"},
+        },
+    },
+    "force_sensor": {
+        "description": "M3713B six-axis force/torque sensor: white noise, a tare bias (constant per run, drawn "
+                       "from the seed) and the acquisition box's first-order low-pass filter",
+        "parameters": {
+            "force_noise_n": {"value": 0.3, "unit": "N", "range": [0.1, 1.0], "estimate": True,
+                              "source": "estimate: SRI M37-series strain-gauge sensor, noise ≈ 0.05–0.1 % of a "
+                                        "several-hundred-newton range (the existing rig value, kept)"},
+            "torque_noise_nm": {"value": 0.02, "unit": "N·m", "range": [0.005, 0.05], "estimate": True,
+                                "source": "estimate: as force_noise_n for a tens-of-N·m moment range"},
+            "force_bias_sd_n": {"value": 1.0, "unit": "N", "range": [0.2, 3.0], "estimate": True,
+                                "source": "estimate: zero offset left after taring and thermal drift, ≈ 0.1–0.5 % "
+                                          "of range (strain-gauge F/T sensors specify zero drift of this order)"},
+            "torque_bias_sd_nm": {"value": 0.05, "unit": "N·m", "range": [0.01, 0.15], "estimate": True,
+                                  "source": "estimate: as force_bias_sd_n"},
+            "sensor_filter_hz": {"value": 200.0, "unit": "Hz", "range": [50.0, 500.0], "estimate": True,
+                                 "source": "estimate: −3 dB frequency of the acquisition box's digital low-pass "
+                                           "(SRI M8128-class boxes offer selectable filters of tens to hundreds of Hz)"},
+        },
+    },
+    "encoders": {
+        "description": "the controller reads motor-side encoders, quantised (the drive's deflection is not seen)",
+        "parameters": {
+            "encoder_bits": {"value": 17, "unit": "bit/motor rev", "range": [13, 20], "estimate": True,
+                             "source": "estimate: 17-bit absolute motor encoders, common on servo motors of this "
+                                       "power class"},
+            "gear_ratio": {"value": 100.0, "unit": "1", "range": [80.0, 160.0], "estimate": True,
+                           "source": "estimate: harmonic-drive ratio of a UR10-class arm (the armature values assume ≈ 100)"},
+        },
+    },
+    "joint_friction": {
+        "description": "Coulomb (tanh, 0.01 rad/s) + viscous joint friction (the ideal rig has it too, at the link; "
+                       "the realistic rig applies it on the motor side of the drive)",
+        "parameters": {
+            "robot_viscous_friction_nms_per_rad": {
+                "value": [3.0, 3.0, 1.5, 0.4, 0.4, 0.3], "unit": "N·m·s/rad", "range": None, "estimate": True,
+                "source": "SIM_ASSUMPTIONS['robot_viscous_friction_nms_per_rad']: order of the viscous friction "
+                          "identified on harmonic-drive arms of this size"},
+            "robot_coulomb_friction_nm": {
+                "value": [4.0, 4.0, 2.0, 0.6, 0.6, 0.4], "unit": "N·m", "range": None, "estimate": True,
+                "source": "SIM_ASSUMPTIONS['robot_coulomb_friction_nm']: ≈ 1–2 % of the rated torque, the no-load "
+                          "running torque order of Harmonic Drive component sets at output speed"},
+        },
+    },
+    "leg_structure": {
+        "description": "axial compliance of the locked leg's load path (thigh tube, pyramid adapters, the locked "
+                       "knee's structure, pylon) in series with the foot; lumped with the treadmill deck",
+        "parameters": {
+            "tube_axial_stiffness_n": {"value": 1.25e7, "unit": "N (E·A)", "range": [0.9e7, 1.6e7], "estimate": False,
+                                       "source": "30 × 2 mm aluminium tube: E ≈ 71 GPa (7075-T6) × A = 176 mm²; "
+                                                 "k = E·A / length for the thigh tube and the pylon"},
+            "adapter_stiffness_n_per_m": {"value": 5.0e6, "unit": "N/m", "range": [2.0e6, 2.0e7], "estimate": True,
+                                          "source": "estimate: pyramid adapter clamp contact compliance, per "
+                                                    "adapter (4 in the load path: HDP–tube, tube–knee, knee–pylon, "
+                                                    "pylon–foot); ISO 10328 static tests load these to kN with mm-order "
+                                                    "deflection of the whole leg"},
+            "locked_knee_stiffness_n_per_m": {"value": 2.0e6, "unit": "N/m", "range": [0.5e6, 5.0e6], "estimate": True,
+                                              "source": "estimate: axial stiffness of a polycentric knee held in "
+                                                        "extension (its linkage and bumpers); the 3R60's EBS stance-flexion "
+                                                        "unit is taken as locked ('knee and ankle fixed', paper III-B)"},
+        },
+    },
+    "foot": {
+        "description": "the 1C10-class foot's keel/heel compliance: the catalogue foot's Hunt–Crossley sole points "
+                       "(both rigs) — listed here with their source",
+        "parameters": {
+            "foot_flat_stiffness_n_per_mm": {"value": [24.0, 56.0], "unit": "N/mm (secant at 5 / 12 mm)", "range": None,
+                                             "estimate": False,
+                                             "source": "catalogue ottobock-1c10 contact_stiffness_n_per_m1_5: the shod "
+                                                       "foot's secant stiffness, within published bench tests of "
+                                                       "carbon prosthetic feet (forefoot ≈ 30–70 N/mm; heel softer)"},
+            "foot_width_m": {"value": 0.085, "unit": "m", "range": [0.07, 0.10], "estimate": True,
+                             "source": "estimate: width of a size-26 foot shell's sole (the contact patch of each sole "
+                                       "point is its share of the sole length × this width; gives the peak plantar "
+                                       "pressure in N/cm²)"},
+        },
+    },
+    "treadmill": {
+        "description": "the treadmill deck's vertical compliance (a mass–spring–damper under the belt) and the belt "
+                       "drive's speed regulation (the foot's friction decelerates the belt, a first-order speed loop "
+                       "restores it)",
+        "parameters": {
+            "deck_stiffness_n_per_m": {"value": 5.0e5, "unit": "N/m", "range": [7.5e4, 9.5e5], "estimate": True,
+                                       "source": "Kerdok et al. 2002 (J Appl Physiol 92:469): treadmill surfaces of "
+                                                 "75.4–945.7 kN/m, the stiffest a standard deck; the zebris FDM "
+                                                 "pressure mat under the belt adds compliance: nominal an estimate "
+                                                 "within that range"},
+            "deck_mass_kg": {"value": 10.0, "unit": "kg", "range": [5.0, 30.0], "estimate": True,
+                             "source": "estimate: the part of the deck and belt that moves under one foot"},
+            "deck_damping_ratio": {"value": 0.3, "unit": "1", "range": [0.1, 0.6], "estimate": True,
+                                   "source": "estimate: deck elastomer mounts"},
+            "belt_inertia_kg": {"value": 60.0, "unit": "kg (translational equivalent)", "range": [20.0, 200.0],
+                                "estimate": True,
+                                "source": "estimate: belt + rollers + motor rotor reflected to the belt surface"},
+            "belt_regulation_s": {"value": 0.1, "unit": "s", "range": [0.03, 0.5], "estimate": True,
+                                  "source": "estimate: time constant of the belt speed loop; Willwacher et al. 2021 "
+                                            "(Sci Rep 11:2244) measured belt-speed dips in stance that differ by "
+                                            "treadmill, mean speeds 98–103 % of target"},
+        },
+    },
+    "placement": {
+        "description": "how the column elevator places the leg: the sole reaches the belt surface at the mid-stance "
+                       "pelvis height (preload 0), as the human stance leg does; replaces the ideal rig's preload_m, "
+                       "which was set against Table IV",
+        "parameters": {
+            "preload_m": {"value": 0.0, "unit": "m", "range": [-0.01, 0.01], "estimate": True,
+                          "source": "chosen (physical rule, not fitted): the leg's sole touches the belt at the "
+                                    "mid-stance pelvis height; ± 1 cm of set-up error (tube cut, elevator setting)"},
+        },
+    },
+}
+
+RIGS = ("ideal", "realistic")
+
+
+class RigModel:
+    """The rig a run simulates: ``RigModel("realistic")`` (every part of :data:`RIG_PARTS` on),
+    ``RigModel("ideal")`` (none), or a selection (``parts``) with parameter overrides (``overrides``:
+    {parameter: value}, e.g. a sensitivity draw within the stated ranges)."""
+
+    def __init__(self, name: str = "realistic", *, parts=None, overrides: dict | None = None):
+        from gse.errors import SimulationError
+
+        if name not in RIGS:
+            raise SimulationError(f"rig must be one of {', '.join(RIGS)}, got {name!r}")
+        self.name = name
+        if parts is None:
+            parts = tuple(RIG_PARTS) if name == "realistic" else ()
+        unknown = [p for p in parts if p not in RIG_PARTS]
+        if unknown:
+            raise SimulationError(f"unknown rig part(s) {unknown}; known: {', '.join(RIG_PARTS)}")
+        self.parts = tuple(p for p in RIG_PARTS if p in parts)
+        known = {k for p in RIG_PARTS.values() for k in p["parameters"]}
+        bad = [k for k in (overrides or {}) if k not in known]
+        if bad:
+            raise SimulationError(f"unknown rig parameter(s) {bad}")
+        self.overrides = dict(overrides or {})
+
+    @classmethod
+    def of(cls, rig) -> "RigModel":
+        if isinstance(rig, RigModel):
+            return rig
+        if rig is None:
+            return cls("realistic")
+        return cls(str(rig))
+
+    def on(self, part: str) -> bool:
+        return part in self.parts
+
+    def value(self, key: str):
+        if key in self.overrides:
+            return self.overrides[key]
+        for p in RIG_PARTS.values():
+            if key in p["parameters"]:
+                return p["parameters"][key]["value"]
+        raise KeyError(key)
+
+    def assumptions(self) -> list[dict]:
+        """The result's ``assumptions`` list: one entry per rig parameter, with whether its part is on."""
+        out = []
+        for part, spec in RIG_PARTS.items():
+            for key, p in spec["parameters"].items():
+                out.append({"part": part, "name": key, "enabled": self.on(part), "value": copy.deepcopy(self.value(key)),
+                            "unit": p["unit"], "range": copy.deepcopy(p["range"]), "estimate": bool(p["estimate"]),
+                            "source": p["source"], "overridden": key in self.overrides})
+        return out

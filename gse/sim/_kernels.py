@@ -50,7 +50,23 @@ PP_FL_R = 74    # 9 flange frame in joint-6 frame
 PP_FL_P = 83    # 3
 PP_PROX = 86    # 13 inertia data (m, com, I about com) of the leg part rigid with link 6 (HDP housing)
 PP_NSD = 99     # 4 sensor noise SDs: encoder rad, velocity rad/s, force N, torque N·m
-PP_SIZE = 106
+# the realistic rig's parts (gse.sim._assumptions.RIG_PARTS); all zero: the ideal rig
+PP_DRIVE = 106  # 1: harmonic-drive compliance (motor states in ax)
+PP_DK = 107     # 6 drive stiffness, N·m/rad
+PP_DD = 113     # 6 drive damping, N·m·s/rad
+PP_JM = 119     # 6 motor-side (reflected rotor) inertia, kg·m²
+PP_LAT = 125    # measurement latency, control ticks (0..NBUF-1)
+PP_QRES = 126   # encoder quantum at the joint, rad (0: none)
+PP_FLT = 127    # sensor low-pass coefficient per physics step (0: none)
+PP_BIAS = 128   # 6 sensor bias (sensor axes)
+PP_DECK = 134   # 1: compliant deck; then PP_DECK_K, _C, _M
+PP_DECK_K = 135; PP_DECK_C = 136; PP_DECK_M = 137
+PP_BELT_M = 138 # belt inertia (kg at the surface; 0: ideal speed)
+PP_BELT_TAU = 139  # belt speed loop time constant, s
+PP_PAREA = 140  # contact patch area of one sole point, m² (peak pressure)
+PP_LATH = 141   # 1: the new torque reaches the joints one physics step (half a period) after sampling
+PP_SIZE = 142
+NBUF = 8        # delay line length (ticks)
 # ax: auxiliary plant state
 AX_ANCH = 0                     # 2 × NC_MAX friction anchors (x, y per contact point)
 AX_INC = 2 * NC_MAX             # NC_MAX in-contact flags
@@ -68,13 +84,22 @@ AX_KNEEM = AX_ABDM + 1          # knee moment
 AX_NCON = AX_KNEEM + 1          # number of contact points touching
 AX_FOOTZ = AX_NCON + 1          # height of the lowest sole point above the belt surface
 AX_STARTED = AX_FOOTZ + 1
-AX_SIZE = AX_STARTED + 1
+AX_THM = AX_STARTED + 1         # 6 motor angles (drive compliance)
+AX_OMM = AX_THM + 6             # 6 motor velocities
+AX_TSPR = AX_OMM + 6            # 6 drive (spring + damper) torques on the links
+AX_DECKZ = AX_TSPR + 6          # deck surface height (≤ 0 when pressed)
+AX_DECKV = AX_DECKZ + 1
+AX_BELTV = AX_DECKV + 1         # belt speed
+AX_FILT = AX_BELTV + 1          # 6 low-passed sensor signal
+AX_PMAX = AX_FILT + 6           # peak sole-point pressure this step, N/m²
+AX_DBUF = AX_PMAX + 1           # NBUF × 18 delayed measurements (6 q, 6 v, 6 wrench)
+AX_SIZE = AX_DBUF + NBUF * 18
 # rec columns
 R_T = 0; R_POS = 1; R_VEL = 4; R_ORI = 7; R_Q = 10; R_V = 16; R_HIP = 22; R_HIPV = 23; R_HIPM = 24
 R_KNEE = 25; R_GRF = 26; R_COP = 29; R_WS = 32; R_TAU = 38; R_TAUD = 44; R_NN = 50; R_HDP = 56
 R_MOT = 62; R_STANCE = 63; R_ABD = 64; R_ABDV = 65; R_ABDM = 66; R_KNEEV = 67; R_KNEEM = 68; R_NCON = 69
-R_FOOTZ = 70
-N_REC = 71
+R_FOOTZ = 70; R_PMAX = 71; R_BELTV = 72; R_DECKZ = 73
+N_REC = 74
 N_NOISE = 18    # per tick: 6 encoder, 6 velocity, 3 force, 3 torque standard normals
 
 
@@ -98,8 +123,15 @@ def plant_forces(t, pp, ax, CPTS, q, v, R, o, V, tau, fext):
         for r in range(6):
             fext[i, r] = 0.0
     dist = t >= pp[PP_DT0]
+    drive = pp[PP_DRIVE] != 0.0
     for i in range(6):
-        tau[i] = ax[AX_TAU + i] - pp[PP_RB + i] * v[i] - pp[PP_RC + i] * np.tanh(v[i] / 0.01)
+        if drive:
+            # harmonic drive: the link feels the spring and damper; motor torque and friction act on the motor
+            ts = pp[PP_DK + i] * (ax[AX_THM + i] - q[i]) + pp[PP_DD + i] * (ax[AX_OMM + i] - v[i])
+            ax[AX_TSPR + i] = ts
+            tau[i] = ts
+        else:
+            tau[i] = ax[AX_TAU + i] - pp[PP_RB + i] * v[i] - pp[PP_RC + i] * np.tanh(v[i] / 0.01)
         if dist:
             tau[i] += pp[PP_DIST + i]
     # frontal-plane compliance of the HDP (ab/adduction), with stops
@@ -131,11 +163,16 @@ def plant_forces(t, pp, ax, CPTS, q, v, R, o, V, tau, fext):
     kt = pp[PP_KT]
     ncon = 0
     low = np.inf
+    deck = pp[PP_DECK] != 0.0
+    zs = ax[AX_DECKZ] if deck else 0.0     # belt surface height
+    vs = ax[AX_DECKV] if deck else 0.0
+    speed = ax[AX_BELTV] if pp[PP_BELT_M] > 0.0 else pp[PP_SPEED]
+    pmax = 0.0
     for c in range(nc):
         p0 = o[il, 0] + R[il, 0, 0] * CPTS[c, 0] + R[il, 0, 1] * CPTS[c, 1] + R[il, 0, 2] * CPTS[c, 2]
         p1 = o[il, 1] + R[il, 1, 0] * CPTS[c, 0] + R[il, 1, 1] * CPTS[c, 1] + R[il, 1, 2] * CPTS[c, 2]
         p2 = o[il, 2] + R[il, 2, 0] * CPTS[c, 0] + R[il, 2, 1] * CPTS[c, 1] + R[il, 2, 2] * CPTS[c, 2]
-        dep = -p2
+        dep = zs - p2
         if p2 < low:
             low = p2
         if dep <= 0.0:
@@ -146,9 +183,11 @@ def plant_forces(t, pp, ax, CPTS, q, v, R, o, V, tau, fext):
         vx = V[il, 0] + w1 * p2 - w2 * p1
         vy = V[il, 1] + w2 * p0 - w0 * p2
         vz = V[il, 2] + w0 * p1 - w1 * p0
-        fn = pp[PP_CK] * CPTS[c, 3] * dep ** 1.5 * (1.0 + 1.5 * pp[PP_CALPHA] * (-vz))
+        fn = pp[PP_CK] * CPTS[c, 3] * dep ** 1.5 * (1.0 + 1.5 * pp[PP_CALPHA] * (vs - vz))
         if fn < 0.0:
             fn = 0.0
+        if fn > pmax:
+            pmax = fn
         ncon += 1
         if ax[AX_INC + c] == 0.0:
             ax[AX_ANCH + 2 * c] = p0
@@ -156,7 +195,7 @@ def plant_forces(t, pp, ax, CPTS, q, v, R, o, V, tau, fext):
             ax[AX_INC + c] = 1.0
         sx = p0 - ax[AX_ANCH + 2 * c]
         sy = p1 - ax[AX_ANCH + 2 * c + 1]
-        ux = vx + pp[PP_SPEED]
+        ux = vx + speed
         # static friction until the bristle breaks away, kinetic while it slides; it sticks again
         # when the sole point moves with the belt (slip speed < 2 cm/s)
         if ax[AX_SLIDE + c] != 0.0 and ux * ux + vy * vy < 4e-4:
@@ -177,7 +216,7 @@ def plant_forces(t, pp, ax, CPTS, q, v, R, o, V, tau, fext):
         if ft > cap and ft > 0.0:
             ftx *= cap / ft; fty *= cap / ft
         # the anchor rides on the belt
-        ax[AX_ANCH + 2 * c] -= pp[PP_SPEED] * dt
+        ax[AX_ANCH + 2 * c] -= speed * dt
         fext[il, 0] += ftx; fext[il, 1] += fty; fext[il, 2] += fn
         fext[il, 3] += p1 * fn - p2 * fty
         fext[il, 4] += p2 * ftx - p0 * fn
@@ -185,7 +224,8 @@ def plant_forces(t, pp, ax, CPTS, q, v, R, o, V, tau, fext):
         fx += ftx; fy += fty; fz += fn
         cx += p0 * fn; cy += p1 * fn
     ax[AX_NCON] = ncon
-    ax[AX_FOOTZ] = low
+    ax[AX_FOOTZ] = low - zs
+    ax[AX_PMAX] = pmax / pp[PP_PAREA] if pp[PP_PAREA] > 0.0 else 0.0
     ax[AX_GRF] = fx; ax[AX_GRF + 1] = fy; ax[AX_GRF + 2] = fz
     if fz > 1e-6:
         ax[AX_COP] = cx / fz; ax[AX_COP + 1] = cy / fz
@@ -296,6 +336,9 @@ def _record(k, t, x, pp, ax, R, o, V, cs, tau_r, ws_s, rec):
         rec[k, R_COP + r] = ax[AX_COP + r]
     rec[k, R_MOT] = ax[AX_MOT]; rec[k, R_STANCE] = ax[AX_STANCE]; rec[k, R_NCON] = ax[AX_NCON]
     rec[k, R_FOOTZ] = ax[AX_FOOTZ]
+    rec[k, R_PMAX] = ax[AX_PMAX]
+    rec[k, R_BELTV] = ax[AX_BELTV] if pp[PP_BELT_M] > 0.0 else pp[PP_SPEED]
+    rec[k, R_DECKZ] = ax[AX_DECKZ]
 
 
 @njit(cache=True)
@@ -333,6 +376,9 @@ def run_chunk(k0, k1, x, ax, JR, JP, INER, ARM, JRn, JPn, INERn, ARMn, pp, CPTS,
     qm = np.empty(6); vm = np.empty(6); wm = np.empty(6); tau_r = np.empty(6)
     ws_s = np.empty(6); ws_w = np.empty(6)
     sd_q, sd_v, sd_f, sd_t = pp[PP_NSD], pp[PP_NSD + 1], pp[PP_NSD + 2], pp[PP_NSD + 3]
+    drive = pp[PP_DRIVE] != 0.0
+    qres = pp[PP_QRES]; filt = pp[PP_FLT]; lat = int(pp[PP_LAT]); lath = pp[PP_LATH] != 0.0
+    tau_new = np.zeros(6)
     dtc = 2.0 * dt
     for k in range(k0, k1):
         t = k * dtc
@@ -341,6 +387,10 @@ def run_chunk(k0, k1, x, ax, JR, JP, INER, ARM, JRn, JPn, INERn, ARMn, pp, CPTS,
             # the sensor's first reading: the leg at rest in the initial pose
             for i in range(6):
                 ax[AX_TAU + i] = 0.0
+                ax[AX_THM + i] = q[i]
+                ax[AX_OMM + i] = v[i]
+            ax[AX_DECKZ] = 0.0; ax[AX_DECKV] = 0.0
+            ax[AX_BELTV] = pp[PP_SPEED]
             _dyn.aba_kinematics(JR, JP, INER, q, v, R, o, S, IW, V, C)
             plant_forces(t, pp, ax, CPTS, q, v, R, o, V, tau, fext)
             _dyn.aba_dynamics(ARM, tau, fext, qdd, S, IW, V, C, A, IA, PA, U, D, UU)
@@ -353,21 +403,55 @@ def run_chunk(k0, k1, x, ax, JR, JP, INER, ARM, JRn, JPn, INERn, ARMn, pp, CPTS,
             interface_wrench(pp, R, o, IW, V, A, fext, ws_s, ws_w)
             for r in range(6):
                 ax[AX_WS + r] = ws_s[r]
+                ax[AX_FILT + r] = ws_s[r] + pp[PP_BIAS + r]
             ax[AX_STARTED] = 1.0
+            fill = True
+        else:
+            fill = False
         # measurements (encoders, differentiated velocity, M3713B reading of the last physics step)
-        for i in range(6):
-            qm[i] = q[i] + sd_q * noise[j, i]
-            vm[i] = v[i] + sd_v * noise[j, 6 + i]
-        for r in range(3):
-            wm[r] = ax[AX_WS + r] + sd_f * noise[j, 12 + r]
-            wm[3 + r] = ax[AX_WS + 3 + r] + sd_t * noise[j, 15 + r]
+        if not drive and qres == 0.0:
+            for i in range(6):
+                qm[i] = q[i] + sd_q * noise[j, i]
+                vm[i] = v[i] + sd_v * noise[j, 6 + i]
+        else:
+            # with drive compliance: motor-side encoders (the drive's deflection is not seen); quantised
+            for i in range(6):
+                th = ax[AX_THM + i] if drive else q[i]
+                if qres > 0.0:
+                    th = np.floor(th / qres + 0.5) * qres
+                qm[i] = th + sd_q * noise[j, i]
+                vm[i] = (ax[AX_OMM + i] if drive else v[i]) + sd_v * noise[j, 6 + i]
+        if filt > 0.0:
+            for r in range(3):
+                wm[r] = ax[AX_FILT + r] + sd_f * noise[j, 12 + r]
+                wm[3 + r] = ax[AX_FILT + 3 + r] + sd_t * noise[j, 15 + r]
+        else:
+            for r in range(3):
+                wm[r] = ax[AX_WS + r] + sd_f * noise[j, 12 + r]
+                wm[3 + r] = ax[AX_WS + 3 + r] + sd_t * noise[j, 15 + r]
+        if lat > 0:
+            # delay line: the law sees the measurement of `lat` ticks ago
+            for b in range(NBUF if fill else 1):
+                slot = AX_DBUF + 18 * ((k + b) % NBUF if fill else k % NBUF)
+                for i in range(6):
+                    ax[slot + i] = qm[i]; ax[slot + 6 + i] = vm[i]; ax[slot + 12 + i] = wm[i]
+            slot = AX_DBUF + 18 * ((k - lat) % NBUF)
+            for i in range(6):
+                qm[i] = ax[slot + i]; vm[i] = ax[slot + 6 + i]; wm[i] = ax[slot + 12 + i]
         control_law(cp, cs, kappa, centres, zscale, qm, vm, ref[k, 0:6], ref[k, 6:12], ref[k, 12:18],
                     JRn, JPn, INERn, ARMn, lws, wm, tau_r)
-        for i in range(6):
-            ax[AX_TAU + i] = tau_r[i]
+        if lath:
+            for i in range(6):
+                tau_new[i] = tau_r[i]   # applied from the second physics step of the period
+        else:
+            for i in range(6):
+                ax[AX_TAU + i] = tau_r[i]
         if pp[PP_ACTIVE] != 0.0:
             _hdp_motor(pp, ax, q, v)
         for sub in range(2):
+            if lath and sub == 1:
+                for i in range(6):
+                    ax[AX_TAU + i] = tau_new[i]
             _dyn.aba_kinematics(JR, JP, INER, q, v, R, o, S, IW, V, C)
             plant_forces(t + sub * dt, pp, ax, CPTS, q, v, R, o, V, tau, fext)
             _dyn.aba_dynamics(ARM, tau, fext, qdd, S, IW, V, C, A, IA, PA, U, D, UU)
@@ -375,10 +459,26 @@ def run_chunk(k0, k1, x, ax, JR, JP, INER, ARM, JRn, JPn, INERn, ARMn, pp, CPTS,
                 interface_wrench(pp, R, o, IW, V, A, fext, ws_s, ws_w)
                 for r in range(6):
                     ax[AX_WS + r] = ws_s[r]
+                if filt > 0.0:
+                    for r in range(6):
+                        ax[AX_FILT + r] += filt * (ws_s[r] + pp[PP_BIAS + r] - ax[AX_FILT + r])
                 _record(k, t, x, pp, ax, R, o, V, cs, tau_r, ws_s, rec)
             for i in range(nv):
                 v[i] += dt * qdd[i]
                 q[i] += dt * v[i]
+            if drive:
+                for i in range(6):
+                    om = ax[AX_OMM + i]
+                    fr = pp[PP_RB + i] * om + pp[PP_RC + i] * np.tanh(om / 0.01)
+                    om += dt * (ax[AX_TAU + i] - ax[AX_TSPR + i] - fr) / pp[PP_JM + i]
+                    ax[AX_OMM + i] = om
+                    ax[AX_THM + i] += dt * om
+            if pp[PP_DECK] != 0.0:
+                acc = (-pp[PP_DECK_K] * ax[AX_DECKZ] - pp[PP_DECK_C] * ax[AX_DECKV] - ax[AX_GRF + 2]) / pp[PP_DECK_M]
+                ax[AX_DECKV] += dt * acc
+                ax[AX_DECKZ] += dt * ax[AX_DECKV]
+            if pp[PP_BELT_M] > 0.0:
+                ax[AX_BELTV] += dt * (ax[AX_GRF] / pp[PP_BELT_M] + (pp[PP_SPEED] - ax[AX_BELTV]) / pp[PP_BELT_TAU])
         if not np.isfinite(x[0]) or not np.isfinite(x[nv - 1]):
             return k
     return -1

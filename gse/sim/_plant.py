@@ -47,7 +47,8 @@ class Plant:
 
 def build_plant(robot: PTSR, leg: ProstheticLeg, *, speed_mps: float, preload_m: float, mass_scale: float,
                 viscous, coulomb, physics_dt_s: float, stance_height_m: float = 0.0,
-                noise_sd=(0.0, 0.0, 0.0, 0.0), flange_home_z_m: float | None = None) -> Plant:
+                noise_sd=(0.0, 0.0, 0.0, 0.0), flange_home_z_m: float | None = None, rig=None,
+                sensor_bias=None) -> Plant:
     """The plant for ``leg`` hanging from ``robot``. The column elevator puts the flange's home
     pose at ``flange_home_z_m`` above the belt (the replayed pelvis at its mean height, less
     ``preload_m``); without it, so that the straight leg's sole reaches the belt surface (z = 0)
@@ -86,6 +87,8 @@ def build_plant(robot: PTSR, leg: ProstheticLeg, *, speed_mps: float, preload_m:
         last = knee
     for i, pt in enumerate(leg.contact_points_m):
         model.addFrame(pin.Frame(f"sole_{i}", last, 0, pin.SE3(np.eye(3), pt), pin.FrameType.OP_FRAME))
+    if rig.on("drive_compliance"):
+        model.armature[:6] = 0.0  # the reflected rotor inertia is on the motor side of the elastic drive
     nominal = robot.build_model(pin.SE3(np.eye(3), base), mass_scale=1.0)
     payload = M6H.act(leg.rigid_payload())
     nominal.appendBodyToJoint(6, payload, pin.SE3.Identity())
@@ -136,7 +139,65 @@ def build_plant(robot: PTSR, leg: ProstheticLeg, *, speed_mps: float, preload_m:
     pp[K.PP_PROX + 1:K.PP_PROX + 4] = prox.lever
     pp[K.PP_PROX + 4:K.PP_PROX + 13] = prox.inertia.ravel()
     pp[K.PP_NSD:K.PP_NSD + 4] = noise_sd
+    rig_pp(pp, rig, robot, leg, sensor_bias)
     return Plant(robot, leg, model, nominal, base, q_home, _dyn.chain_arrays(model), _dyn.chain_arrays(nominal),
                  np.ascontiguousarray(np.column_stack([leg.contact_points_m, leg.contact_stiffness_scale]), dtype=float),
                  pp, float(payload.mass),
                  payload.lever.copy(), float(column), roles)
+
+
+def leg_axial_stiffness_n_per_m(rig, leg: ProstheticLeg) -> float:
+    """Series axial stiffness of the locked leg's load path: thigh tube and pylon (E·A/L), four
+    pyramid adapters and the locked knee's structure (RIG_PARTS['leg_structure'])."""
+    ea = float(rig.value("tube_axial_stiffness_n"))
+    compliance = (leg.thigh_length_m + leg.shank_length_m) / ea + 4.0 / float(rig.value("adapter_stiffness_n_per_m")) \
+        + 1.0 / float(rig.value("locked_knee_stiffness_n_per_m"))
+    return 1.0 / compliance
+
+
+def rig_pp(pp: np.ndarray, rig, robot: PTSR, leg: ProstheticLeg, sensor_bias=None) -> None:
+    """Write the rig's parts into the plant parameters (zeros: the ideal rig)."""
+    dtc = 2.0 * pp[K.PP_DT]
+    n = len(leg.contact_points_m)
+    heel = float(np.min(leg.contact_points_m[:, 0])); toe = float(np.max(leg.contact_points_m[:, 0]))
+    pp[K.PP_PAREA] = (toe - heel) / max(n - 1, 1) * float(rig.value("foot_width_m"))
+    if rig.on("drive_compliance"):
+        kd = np.asarray(rig.value("drive_stiffness_nm_per_rad"), float)
+        jm = np.asarray(robot.armature_kg_m2, float)
+        pp[K.PP_DRIVE] = 1.0
+        pp[K.PP_DK:K.PP_DK + 6] = kd
+        pp[K.PP_DD:K.PP_DD + 6] = 2.0 * float(rig.value("drive_damping_ratio")) * np.sqrt(kd * jm)
+        pp[K.PP_JM:K.PP_JM + 6] = jm
+    if rig.on("control_loop"):
+        steps = int(round(float(rig.value("control_latency_ms")) * 1e-3 / pp[K.PP_DT]))  # in physics steps
+        lat, half = divmod(steps, 2)
+        if not 0 <= lat < K.NBUF:
+            raise SimulationError(f"control latency of {lat} control periods is outside 0–{K.NBUF - 1}")
+        pp[K.PP_LAT] = lat
+        pp[K.PP_LATH] = float(half)
+    if rig.on("encoders"):
+        pp[K.PP_QRES] = 2.0 * np.pi / (2.0 ** float(rig.value("encoder_bits")) * float(rig.value("gear_ratio")))
+        pp[K.PP_NSD] = 0.0  # quantisation replaces the ideal rig's Gaussian encoder noise
+    if rig.on("force_sensor"):
+        pp[K.PP_NSD + 2] = float(rig.value("force_noise_n"))
+        pp[K.PP_NSD + 3] = float(rig.value("torque_noise_nm"))
+        pp[K.PP_FLT] = 1.0 - np.exp(-2.0 * np.pi * float(rig.value("sensor_filter_hz")) * dtc)
+        if sensor_bias is not None:
+            pp[K.PP_BIAS:K.PP_BIAS + 6] = sensor_bias
+    k_support, m_support, zeta = 0.0, 0.0, 0.0
+    if rig.on("treadmill"):
+        k_support = float(rig.value("deck_stiffness_n_per_m"))
+        m_support = float(rig.value("deck_mass_kg"))
+        zeta = float(rig.value("deck_damping_ratio"))
+        pp[K.PP_BELT_M] = float(rig.value("belt_inertia_kg"))
+        pp[K.PP_BELT_TAU] = float(rig.value("belt_regulation_s"))
+    if rig.on("leg_structure"):
+        kl = leg_axial_stiffness_n_per_m(rig, leg)
+        k_support = kl if k_support == 0.0 else 1.0 / (1.0 / k_support + 1.0 / kl)
+        if m_support == 0.0:
+            m_support, zeta = 0.5, 0.1  # the foot's own mass on the leg's axial spring
+    if k_support > 0.0:
+        pp[K.PP_DECK] = 1.0
+        pp[K.PP_DECK_K] = k_support
+        pp[K.PP_DECK_M] = m_support
+        pp[K.PP_DECK_C] = 2.0 * zeta * np.sqrt(k_support * m_support)

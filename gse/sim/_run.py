@@ -17,7 +17,7 @@ from gse.prosthesis import build_leg
 from gse.recording import Recording
 from gse.robot import PTSR
 from gse.sim import _kernels as K
-from gse.sim._assumptions import assumptions, value
+from gse.sim._assumptions import RigModel, assumptions, value
 from gse.sim._plant import Plant, build_plant
 from gse.sim._trajectory import JointReference, PelvicTrajectory, joint_reference, replay
 
@@ -60,6 +60,7 @@ class _Loop:
     rng: np.random.Generator
     rec: np.ndarray
     k: int = 0              # next control tick to run
+    rig: Any = None         # the RigModel the plant was built with
 
 
 def default_leg_length_m(trajectory, duration_s: float = 25.0) -> float | None:
@@ -76,8 +77,9 @@ def default_leg_length_m(trajectory, duration_s: float = 25.0) -> float | None:
 
 def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: float, seed: int,
             subject_mass_kg: float, *, knee=None, foot=None, knee_free=None, disturbance=None,
-            preload_m=None, leg_length_m=None) -> tuple[_Loop, JointReference, Any]:
+            preload_m=None, leg_length_m=None, rig="realistic") -> tuple[_Loop, JointReference, Any]:
     """Validate the request and build plant, reference, controller arrays (no stepping)."""
+    rig = RigModel.of(rig)
     if isinstance(prosthesis, str):
         prosthesis = catalogue_entry(prosthesis)
     lo, hi = value("speed_range_mps")
@@ -105,7 +107,18 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
                 blend_s=value("loop_blend_s"))
     zmean = float(rp.offset_mean_m[2])
     absolute = 0.6 < zmean < 1.3  # the capture gives the pelvis height above the belt
-    preload = value("preload_m") if preload_m is None else preload_m
+    if preload_m is not None:
+        preload = preload_m
+    elif rig.on("placement"):
+        preload = float(rig.value("preload_m"))
+    else:
+        preload = value("preload_m")
+    bias = None
+    if rig.on("force_sensor"):
+        # the sensor's tare bias: constant over the run, drawn from the seed (apart from the noise stream)
+        brng = np.random.default_rng([int(seed), 12])
+        bias = brng.standard_normal(6) * np.repeat([float(rig.value("force_bias_sd_n")),
+                                                    float(rig.value("torque_bias_sd_nm"))], 3)
     # leg length (sensor face → sole): given (one leg for every speed, as the paper's tests), or the
     # pelvis-centre height at the prosthetic side's mid-stance (MODELLING['leg_sizing'])
     if leg_length_m is not None:
@@ -121,7 +134,7 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
                         stance_height_m=rp.stance_height_m if absolute else 0.0,
                         noise_sd=(value("encoder_noise_rad"), value("velocity_noise_rad_s"), value("force_noise_n"),
                                   value("torque_noise_nm")),
-                        flange_home_z_m=zmean - preload if absolute else None)
+                        flange_home_z_m=zmean - preload if absolute else None, rig=rig, sensor_bias=bias)
     ref = joint_reference(trajectory, robot, plant.base_pos_m, plant.q_home, duration_s, dt_s=dtc,
                           lead_in_s=value("lead_in_s"), lift_m=value("lift_m"), replayed=rp)
     hs = ref.heel_strikes_s
@@ -144,7 +157,7 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
     loop = _Loop(plant, x, np.zeros(K.AX_SIZE), np.ascontiguousarray(np.hstack([ref.q_rad, ref.qd_rad_s, ref.qdd_rad_s2])),
                  cp, np.zeros(law.CS_SIZE), np.zeros((centres.shape[0], 6)), np.ascontiguousarray(centres),
                  np.ascontiguousarray(zscale), law.law_workspace(centres.shape[0]), np.random.default_rng(seed),
-                 np.zeros((n, K.N_REC)))
+                 np.zeros((n, K.N_REC)), rig=rig)
     return loop, ref, (prosthesis, ctrl, trajectory, knee, foot)
 
 
@@ -179,7 +192,7 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
              subject_mass_kg: float, reference=None, progress: Callable | None = None,
              should_stop: Callable | None = None, *, knee=None, foot=None, knee_free: bool | None = None,
              disturbance: StepDisturbance | None = None, preload_m: float | None = None,
-             leg_length_m: float | None = None) -> SimulationRun:
+             leg_length_m: float | None = None, rig="realistic") -> SimulationRun:
     """Simulate one GSE test run and evaluate it.
 
     ``trajectory``: PelvicTrajectory (or a Recording with pelvis streams); ``prosthesis``: a
@@ -191,13 +204,17 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
     sole) fixes the leg, as the paper's tests did across speeds; by default it is sized from the
     capture (gse.sim._assumptions.MODELLING['leg_sizing']). ``preload_m`` lowers the robot's
     replay of the pelvis height (negative: the sole clears the belt at mid-stance).
+    ``rig``: 'realistic' (default: drive compliance, loop latency, sensor noise/bias/filter, encoder
+    quantisation, the leg's and the treadmill's compliance, belt speed regulation — every value in
+    gse.sim._assumptions.RIG_PARTS with its source), 'ideal' (the rig without those parts), or a
+    :class:`gse.sim._assumptions.RigModel` (a selection of parts, parameter overrides).
     """
     from gse.sim._metrics import evaluate
 
     wall0 = time.perf_counter()
     lp, ref, (prosthesis, ctrl, trajectory, knee, foot) = prepare(
         trajectory, prosthesis, speed_mps, controller, duration_s, seed, subject_mass_kg, knee=knee, foot=foot,
-        knee_free=knee_free, disturbance=disturbance, preload_m=preload_m, leg_length_m=leg_length_m)
+        knee_free=knee_free, disturbance=disturbance, preload_m=preload_m, leg_length_m=leg_length_m, rig=rig)
     run_loop(lp, progress, should_stop)
     wall = time.perf_counter() - wall0
     if progress is not None:
@@ -205,5 +222,9 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
     metrics, recording = evaluate(lp, ref, prosthesis=prosthesis, controller=ctrl, speed_mps=speed_mps,
                                   seed=seed, subject_mass_kg=subject_mass_kg, reference=reference,
                                   wall_time_s=wall, assumptions=assumptions(prosthesis))
+    metrics["rig"] = lp.rig.name
+    metrics["rig_parts"] = list(lp.rig.parts)
+    metrics["assumption_details"] = metrics["assumptions"]
+    metrics["assumptions"] = lp.rig.assumptions()
     metrics["code_version"] = gse.code_version()
     return SimulationRun(metrics, recording, ref, lp.rec, lp.kappa.copy())
