@@ -1,6 +1,7 @@
 """GSE simulation benchmark on the demo data (gse.synth H1, 1.0 m/s, Otto 7E7).
 
-Prints, measured in one run on one core: the wall cost of one simulated ms for both controllers
+Prints, measured in one run on one core, for the realistic rig (the default) and the ideal rig
+beside it: the wall cost of one simulated ms for both controllers
 as a multiple of bare pinocchio (2 `aba` + 1 `rnea` per ms on the same plant model: the physics
 at 0.5 ms plus one inverse-dynamics call for the 1 kHz controller), the real-time factor, the wall
 time of a default 25 s run end to end (IK, loop, metrics), and optionally the paper's grid.
@@ -66,25 +67,28 @@ def main(duration=20.0, with_grid=False):
     traj = PelvicTrajectory.from_recording(capture(speed))
     hdp = prosthesis("otto-7e7")
     # compile (or load from numba's cache) before timing
-    lp, _, _ = prepare(traj, hdp, speed, "ann", 7.0, 1, H1_KG)
-    run_loop(lp)
-    rows, bare = [], []
-    for ctrl in ("position", "ann"):
-        lp, ref, _ = prepare(traj, hdp, speed, ctrl, duration, 1, H1_KG)
-        bare.append(bare_pinocchio_us(lp.plant.model))
-        t0 = time.perf_counter()
+    for rig in ("ideal", "realistic"):
+        lp, _, _ = prepare(traj, hdp, speed, "ann", 7.0, 1, H1_KG, rig=rig)
         run_loop(lp)
-        wall = time.perf_counter() - t0
-        rows.append((ctrl, wall / lp.rec.shape[0] * 1e6, duration / wall))
+    rows, bare = [], []
+    for rig in ("realistic", "ideal"):
+        for ctrl in ("position", "ann"):
+            lp, ref, _ = prepare(traj, hdp, speed, ctrl, duration, 1, H1_KG, rig=rig)
+            bare.append(bare_pinocchio_us(lp.plant.model))
+            t0 = time.perf_counter()
+            run_loop(lp)
+            wall = time.perf_counter() - t0
+            rows.append((rig, ctrl, wall / lp.rec.shape[0] * 1e6, duration / wall))
     b = float(np.mean(bare))
     print(f"bare pinocchio (2 aba + 1 rnea, nv = {lp.plant.model.nv}) per simulated ms: {b:.2f} us")
-    for ctrl, us, rtf in rows:
-        print(f"{ctrl:9s}: {us:6.2f} us per simulated ms = {us / b:5.2f} x bare (target <= 12, later <= 4); "
-              f"real-time factor {rtf:6.1f} (target >= 10, later >= 100)")
-        report(f"sim.{ctrl}.cost_per_ms_over_bare_pinocchio", us / b, target=12.0, later=4.0,
-               detail=f"{us:.1f} us per simulated ms vs bare aba+aba+rnea {b:.2f} us (nv = {lp.plant.model.nv})")
-        report(f"sim.{ctrl}.real_time_factor", rtf, unit="x real time", target=10.0, later=100.0, better="higher",
-               detail="simulated s per wall s, one core")
+    for rig, ctrl, us, rtf in rows:
+        print(f"{rig:9s} {ctrl:9s}: {us:6.2f} us per simulated ms = {us / b:5.2f} x bare (target <= 2, later <= 1.2); "
+              f"real-time factor {rtf:6.1f} (target >= 100, later >= 300)")
+        name = f"sim.{ctrl}" if rig == "ideal" else f"sim.{rig}.{ctrl}"
+        report(f"{name}.cost_per_ms_over_bare_pinocchio", us / b, target=2.0, later=1.2,
+               detail=f"{rig} rig: {us:.1f} us per simulated ms vs bare aba+aba+rnea {b:.2f} us (nv = {lp.plant.model.nv})")
+        report(f"{name}.real_time_factor", rtf, unit="x real time", target=100.0, later=300.0, better="higher",
+               detail=f"{rig} rig: simulated s per wall s, one core")
     t0 = time.perf_counter()
     simulate(traj, hdp, speed, "ann", 25.0, 1, H1_KG)
     print(f"one default run (25 s simulated, ann, incl. IK and metrics): {time.perf_counter() - t0:.2f} s wall")

@@ -92,6 +92,10 @@ class SimulateParams(Params):
     knee_free: bool = Field(default=False, description="free 3R60 knee instead of the tests' fixed knee")
     leg_length_m: float | None = Field(default=None, gt=0.5, lt=1.3,
                                        description="sensor face to sole (default: sized from the replayed capture)")
+    rig: Literal["ideal", "realistic"] = Field(default="realistic",
+                                               description="realistic: drive compliance, loop latency, sensor noise, "
+                                                           "the leg's and treadmill's compliance (gse.sim RIG_PARTS); "
+                                                           "ideal: without them")
 
 
 def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], field: str) -> None:
@@ -139,6 +143,7 @@ class StudyParams(Params):
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
     leg_length_m: float | None = Field(default=None, gt=0.5, lt=1.3,
                                        description="one leg for every run (default: sized from the 1.0 m/s capture)")
+    rig: Literal["ideal", "realistic"] = Field(default="realistic", description="the rig every run simulates")
 
     @model_validator(mode="after")
     def _ranges(self):

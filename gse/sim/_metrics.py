@@ -68,6 +68,44 @@ class ReferenceGait:
         return cls(**out)
 
 
+GAIT_DEFINITIONS = {
+    "cycle": "from one prosthetic-side heel strike of the replayed capture to the next (its percent of the cycle)",
+    "stance_percent": "share of the cycle with vertical GRF above stance_threshold_n (contact_percent: above "
+                      "contact_threshold_n)",
+    "swing_initiation_percent": "end of the cycle's longest stance interval (toe-off): when swing starts",
+    "max_extension_percent": "when the hip angle is most extended (its minimum, flexion positive)",
+    "early_stance_hip_acceleration_rad_s2": "peak |hip angular acceleration| in the first 10 % of the cycle after the "
+                                            "stance interval begins (the paper's Fig. 8 comparison)",
+    "peak_pressure_n_per_cm2": "peak over the cycle of the largest sole point's normal force over its contact patch "
+                               "(its share of the sole length × the foot width, RIG_PARTS['foot'])",
+}
+
+
+def _nanmean(x) -> float | None:
+    x = np.asarray(x, float)
+    x = x[np.isfinite(x)]
+    return float(x.mean()) if len(x) else None
+
+
+def gait_timing(tc, period, stance, hip, hipv, pmax) -> dict:
+    """The paper's plausibility figures of one cycle (tc: time from its start; stance: bool)."""
+    out = {"swing_initiation_percent": np.nan, "early_stance_hip_acceleration_rad_s2": np.nan,
+           "max_extension_percent": float(100.0 * tc[int(np.argmin(hip))] / period),
+           "peak_pressure_n_per_cm2": float(np.max(pmax) / 1e4)}
+    if stance.any():
+        d = np.diff(np.concatenate([[0], stance.astype(int), [0]]))
+        on, off = np.nonzero(d == 1)[0], np.nonzero(d == -1)[0]
+        i = int(np.argmax(off - on))
+        if off[i] < len(tc):
+            out["swing_initiation_percent"] = float(100.0 * tc[off[i]] / period)
+        dt = tc[1] - tc[0]
+        acc = np.gradient(hipv, dt)
+        w = (tc >= tc[on[i]]) & (tc < tc[on[i]] + 0.1 * period)
+        if w.any():
+            out["early_stance_hip_acceleration_rad_s2"] = float(np.abs(acc[w]).max())
+    return out
+
+
 def _stats(x) -> tuple[float, float]:
     x = np.asarray(x, float)
     return float(np.mean(x)), float(np.std(x, ddof=1)) if len(x) > 1 else 0.0
@@ -107,6 +145,8 @@ def evaluate(lp, ref, *, prosthesis, controller, speed_mps, seed, subject_mass_k
     hip, hipv, hipm = rec[:, K.R_HIP], rec[:, K.R_HIPV], rec[:, K.R_HIPM]
     ws = rec[:, K.R_WS:K.R_WS + 6]
     m = subject_mass_kg
+    stance = grf[:, 2] > thr
+    stance_definition = f"vertical GRF > {thr:g} N"
     ps = {k: [] for k in ("pos", "vel", "wr", "wa", "hr", "hv", "mp", "mext", "mflx", "work", "gp", "st", "ar")}
     for a, b in zip(hs[:-1], hs[1:]):
         s = (t >= a) & (t < b)
@@ -121,11 +161,14 @@ def evaluate(lp, ref, *, prosthesis, controller, speed_mps, seed, subject_mass_k
         # paper's sign: extension moment positive; ours is flexion-positive
         ps["mext"].append(max(0.0, -hipm[s].min()) / m)
         ps["mflx"].append(max(0.0, hipm[s].max()) / m)
-        st = grf[s, 2] > thr
+        st = stance[s]
         ps.setdefault("ct", []).append(100.0 * (grf[s, 2] > value("contact_threshold_n")).mean())
         ps["work"].append(float(np.sum(hipm[s][st] * hipv[s][st]) * dt) / m)
         ps["gp"].append(grf[s, 2].max())
         ps["st"].append(100.0 * st.mean())
+        g = gait_timing(t[s] - a, b - a, st, hip[s], hipv[s], rec[s, K.R_PMAX])
+        for key, val in g.items():
+            ps.setdefault(key, []).append(val)
     P = np.array(ps["pos"]); V = np.array(ps["vel"]); W = np.array(ps["wr"]); WA = np.array(ps["wa"])
     wmask = (t >= hs[0]) & (t < hs[-1])
     pos_rmse = np.sqrt((ep[wmask] ** 2).mean(0))
@@ -174,8 +217,16 @@ def evaluate(lp, ref, *, prosthesis, controller, speed_mps, seed, subject_mass_k
                 "extension_moment_peak_nm_per_kg": ms("mext")[0], "flexion_moment_peak_nm_per_kg": ms("mflx")[0],
                 "stance_work_j_per_kg": wk[0], "stance_work_j_per_kg_sd": wk[1],
                 "frontal_range_deg": ms("ar")[0]},
-        "grf": {"peak_n": gp[0], "peak_n_sd": gp[1], "peak_n_per_kg": gpk[0], "peak_n_per_kg_sd": gpk[1]},
+        "grf": {"peak_n": gp[0], "peak_n_sd": gp[1], "peak_n_per_kg": gpk[0], "peak_n_per_kg_sd": gpk[1],
+                "peak_pressure_n_per_cm2": _nanmean(ps["peak_pressure_n_per_cm2"]),
+                "leg_weight_n": float(lp.plant.leg.mass_kg * K.G),
+                "mean_belt_speed_mps": float(rec[wmask, K.R_BELTV].mean()),
+                "min_belt_speed_mps": float(rec[wmask, K.R_BELTV].min())},
         "stance_percent": st[0], "stance_percent_sd": st[1],
+        "gait": {"stance_percent": st[0], "swing_initiation_percent": _nanmean(ps["swing_initiation_percent"]),
+                 "max_extension_percent": _nanmean(ps["max_extension_percent"]),
+                 "early_stance_hip_acceleration_rad_s2": _nanmean(ps["early_stance_hip_acceleration_rad_s2"]),
+                 "stance_definition": stance_definition, "definitions": GAIT_DEFINITIONS},
         "contact_percent": ms("ct")[0],
         "symmetry": symmetry,
         "n_strides": int(len(P)),

@@ -61,6 +61,7 @@ class _Loop:
     rec: np.ndarray
     k: int = 0              # next control tick to run
     rig: Any = None         # the RigModel the plant was built with
+    preload_m: float = 0.0  # the replay's preload (positive: the sole pressed into the belt at mid-stance)
 
 
 def default_leg_length_m(trajectory, duration_s: float = 25.0) -> float | None:
@@ -157,7 +158,7 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
     loop = _Loop(plant, x, np.zeros(K.AX_SIZE), np.ascontiguousarray(np.hstack([ref.q_rad, ref.qd_rad_s, ref.qdd_rad_s2])),
                  cp, np.zeros(law.CS_SIZE), np.zeros((centres.shape[0], 6)), np.ascontiguousarray(centres),
                  np.ascontiguousarray(zscale), law.law_workspace(centres.shape[0]), np.random.default_rng(seed),
-                 np.zeros((n, K.N_REC)), rig=rig)
+                 np.zeros((n, K.N_REC)), rig=rig, preload_m=float(preload))
     return loop, ref, (prosthesis, ctrl, trajectory, knee, foot)
 
 
@@ -222,6 +223,7 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
     metrics, recording = evaluate(lp, ref, prosthesis=prosthesis, controller=ctrl, speed_mps=speed_mps,
                                   seed=seed, subject_mass_kg=subject_mass_kg, reference=reference,
                                   wall_time_s=wall, assumptions=assumptions(prosthesis))
+    metrics["grf"]["preload_m"] = lp.preload_m
     metrics["rig"] = lp.rig.name
     metrics["rig_parts"] = list(lp.rig.parts)
     metrics["assumption_details"] = metrics["assumptions"]

@@ -65,7 +65,7 @@ def run(ctx: JobContext, p) -> dict:
     if mass is None:
         raise JobFailed(f"subject {p.subject} has no body mass; set mass_kg first")
     ctx.log(f"replaying trial {capture_id} ({p.subject}) with {entry['name']} at {p.speed_mps} m/s, "
-            f"{p.controller} control, {p.duration_s:g} s")
+            f"{p.controller} control, {p.duration_s:g} s, {p.rig} rig")
     trajectory = PelvicTrajectory.from_recording(recording)
     try:
         reference = ReferenceGait.from_recording(recording, side="right", mass_kg=mass)
@@ -80,7 +80,7 @@ def run(ctx: JobContext, p) -> dict:
     try:
         run_ = simulate(trajectory, entry, p.speed_mps, p.controller, p.duration_s, p.seed, mass,
                         reference=reference, progress=progress, should_stop=ctx.should_stop,
-                        knee_free=p.knee_free or None, leg_length_m=p.leg_length_m)
+                        knee_free=p.knee_free or None, leg_length_m=p.leg_length_m, rig=p.rig)
     except SimulationCancelled:
         raise JobCancelled("cancelled during the simulation") from None
     metrics = run_.metrics
@@ -89,7 +89,7 @@ def run(ctx: JobContext, p) -> dict:
     ctx.check_cancel()
     t_store = time.perf_counter()
     ctx.progress(0.92, "storing the simulated trial")
-    summary = {k: metrics[k] for k in ("tracking", "interface", "hip", "grf", "stance_percent") if k in metrics}
+    summary = {k: metrics[k] for k in ("tracking", "interface", "hip", "grf", "stance_percent", "rig") if k in metrics}
     with session_scope() as db:
         subject = db.scalar(select(Subject).where(Subject.code == p.subject))
         pros = db.scalar(select(Prosthesis).where(Prosthesis.slug == p.prosthesis))

@@ -16,9 +16,9 @@ from tests.unit.sim.synthwalk import H1_KG, capture
 
 @pytest.fixture(scope="module")
 def pair_1mps(walk_1mps, captures):
-    """The 1.0 m/s 7E7 comparison on H1's synthetic capture: baseline and ANN, same trajectory and seed."""
+    """The 1.0 m/s 7E7 comparison on H1's synthetic capture (ideal rig): baseline and ANN, same trajectory and seed."""
     ref = ReferenceGait.from_recording(captures[1.0], side="right", mass_kg=H1_KG)
-    return {c: simulate(walk_1mps, prosthesis("otto-7e7"), 1.0, c, 25.0, 1, H1_KG, reference=ref)
+    return {c: simulate(walk_1mps, prosthesis("otto-7e7"), 1.0, c, 25.0, 1, H1_KG, reference=ref, rig="ideal")
             for c in ("position", "ann")}
 
 
@@ -67,11 +67,11 @@ def test_active_rcm_hdp_does_net_positive_stance_work(walk_1mps):
 
 
 def test_passive_legs_swing_and_land_at_every_speed(walks):
-    """Realism of the locked-knee leg on synthetic healthy captures: it swings (hip range and
+    """Ideal rig. Realism of the locked-knee leg on synthetic healthy captures: it swings (hip range and
     heel strike with the leg forward), the foot leaves the belt every stride, GRF stays below
     the robot's reach, and the robot is not saturated."""
     for v, walk in walks.items():
-        run = simulate(walk, prosthesis("otto-7e7"), v, "ann", 16.0, 1, H1_KG)
+        run = simulate(walk, prosthesis("otto-7e7"), v, "ann", 16.0, 1, H1_KG, rig="ideal")
         m = run.metrics
         assert m["hip"]["angle_range_deg"] > (15.0 if v < 0.8 else 25.0), (v, m["hip"])
         assert 15.0 < m["stance_percent"] < 70.0, (v, m["stance_percent"])
@@ -184,7 +184,7 @@ def test_lab_edited_sim_values_are_used(walk_1mps):
     b = simulate(walk_1mps, stiff, 1.0, "position", 9.5, 1, H1_KG).metrics
     c = simulate(walk_1mps, old, 1.0, "position", 9.5, 1, H1_KG).metrics
     assert a["hip"] != b["hip"] and np.isfinite(c["hip"]["angle_range_deg"])
-    assert b["assumptions"]["prosthesis"]["sim"]["hip_stiffness_nm_per_rad"]["value"] == 60.0
+    assert b["assumption_details"]["prosthesis"]["sim"]["hip_stiffness_nm_per_rad"]["value"] == 60.0
 
 
 def _wrench(plant, q, v, qdd):

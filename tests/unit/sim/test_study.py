@@ -36,13 +36,14 @@ def test_study_tables_reductions_and_table_iv_layout():
 
 
 def test_interface_trends_and_si_on_the_synthetic_subject(walks, captures):
-    """7E7, ANN, H1's synthetic captures, each leg sized from its own capture: the mean sagittal
+    """Ideal rig. 7E7, ANN, H1's synthetic captures, each leg sized from its own capture: the mean sagittal
     interface torque τy rises with speed as in Table IV; the vertical load is compressive and of
     Table IV's order (tens of N); no lateral drag (τx small); the SI rows exist."""
     runs = {}
     for v in (0.5, 1.0, 1.2):
         ref = ReferenceGait.from_recording(captures[v], side="right", mass_kg=72.5)
-        runs[v] = simulate(walks[v], prosthesis("otto-7e7"), v, "ann", 20.0, 1, 72.5, reference=ref).metrics
+        runs[v] = simulate(walks[v], prosthesis("otto-7e7"), v, "ann", 20.0, 1, 72.5, reference=ref,
+                           rig="ideal").metrics
     mean = {v: m["interface"]["mean"] for v, m in runs.items()}
     assert mean[0.5]["ty_nm"] < mean[1.0]["ty_nm"] < mean[1.2]["ty_nm"]
     assert all(20.0 < m["fz_n"] < 150.0 for m in mean.values())
@@ -55,13 +56,13 @@ def test_interface_trends_and_si_on_the_synthetic_subject(walks, captures):
 
 
 def test_one_leg_for_every_speed_gives_table_iv_rising_loads(walks):
-    """The paper's protocol: one 7E7 leg (sized at 1.0 m/s) for all speeds. The healthy pelvis walks
+    """Ideal rig. The paper's protocol: one 7E7 leg (sized at 1.0 m/s) for all speeds. The healthy pelvis walks
     lower the faster it goes (H1 synth mid-stance height 1.023 / 1.018 / 1.017 m), so the fixed leg
     presses harder: fz, |fx|, |fy| and τy rise 0.5 → 1.0 → 1.2 m/s as in Table IV."""
     from gse.sim._run import prepare
 
     leg = prepare(walks[1.0], prosthesis("otto-7e7"), 1.0, "ann", 8.0, 1, 72.5)[0].plant.leg.leg_length_m
-    mean = {v: simulate(walks[v], prosthesis("otto-7e7"), v, "ann", 20.0, 1, 72.5, leg_length_m=leg)
+    mean = {v: simulate(walks[v], prosthesis("otto-7e7"), v, "ann", 20.0, 1, 72.5, leg_length_m=leg, rig="ideal")
             .metrics["interface"]["mean"] for v in (0.5, 1.0, 1.2)}
     for key in ("fz_n", "ty_nm"):
         assert mean[0.5][key] < mean[1.0][key] < mean[1.2][key], (key, mean)
@@ -72,7 +73,7 @@ def test_one_leg_for_every_speed_gives_table_iv_rising_loads(walks):
 def test_ann_beats_the_baseline_for_every_hdp_and_speed(walks):
     """The paper's grid (3 HDPs × 0.5/1.0/1.2 m/s) on H1's synthetic captures: the ANN's position and
     velocity RMSE are below direct position control's in every axis of every cell."""
-    runs = [simulate(walks[v], prosthesis(h), v, c, 20.0, 1, 72.5).metrics
+    runs = [simulate(walks[v], prosthesis(h), v, c, 20.0, 1, 72.5, rig="ideal").metrics
             for v in (0.5, 1.0, 1.2) for h in ("otto-7e7", "helix-3d", "rcm-hdp") for c in ("position", "ann")]
     red = study_tables(runs)["reductions"]
     assert len(red) == 9
