@@ -3,7 +3,8 @@
 A capture shorter than the run is replayed cyclically over whole strides. The closed loop (both
 controllers, the plant's articulated-body dynamics, foot–belt contact, the sensor) runs compiled in
 one fused loop (gse.sim._kernels); every modelling choice is in gse.sim._assumptions (MODELLING,
-SIM_ASSUMPTIONS) and stored with each run's metrics.
+SIM_ASSUMPTIONS, and the realistic rig's parts RIG_PARTS) and stored with each run's metrics.
+``rig="realistic"`` (default) adds the real rig's imperfections; ``rig="ideal"`` leaves them out.
 
     from gse.sim import PelvicTrajectory, simulate, study_tables
     traj = PelvicTrajectory.from_recording(capture)
@@ -12,11 +13,13 @@ SIM_ASSUMPTIONS) and stored with each run's metrics.
     run.recording                                   # streams to store as a `simulated` trial
 """
 
-from gse.sim._assumptions import SIM_ASSUMPTIONS, assumptions
+from gse.sim._assumptions import RIG_PARTS, RIGS, SIM_ASSUMPTIONS, RigModel, assumptions
 from gse.sim._trajectory import JointReference, PelvicTrajectory, joint_reference
-from gse.sim._run import SimulationCancelled, SimulationRun, StepDisturbance, default_leg_length_m, simulate
+from gse.sim._run import (SimulationCancelled, SimulationRun, StepDisturbance, default_leg_length_m, simulate,
+                          static_belt_load)
 from gse.sim._metrics import ReferenceGait
 from gse.sim._study import study_tables
 
-__all__ = ["JointReference", "PelvicTrajectory", "ReferenceGait", "SIM_ASSUMPTIONS", "SimulationCancelled",
-           "SimulationRun", "StepDisturbance", "assumptions", "default_leg_length_m", "joint_reference", "simulate", "study_tables"]
+__all__ = ["JointReference", "PelvicTrajectory", "RIGS", "RIG_PARTS", "ReferenceGait", "RigModel", "SIM_ASSUMPTIONS",
+           "SimulationCancelled", "SimulationRun", "StepDisturbance", "assumptions", "default_leg_length_m",
+           "joint_reference", "simulate", "static_belt_load", "study_tables"]

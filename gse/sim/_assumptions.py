@@ -99,6 +99,16 @@ MODELLING: dict[str, dict] = {
                  "(gse.robot._dynamics, gse.sim._kernels); pinocchio builds the models and is the reference",
         "source": "tests/unit/sim/test_dynamics.py: equal to pinocchio's aba / computeGeneralizedGravity / "
                   "computeCoriolisMatrix (Christoffel C) / crba to 1e-9; 5× faster than calling pinocchio per step"},
+    "realistic_rig": {
+        "value": "rig='realistic' (default) adds RIG_PARTS: elastic harmonic drives read by motor-side encoders, the "
+                 "law's half-period output latency, the force sensor's bias and filter, encoder quantisation, the "
+                 "leg's load path and the treadmill deck as springs under the foot, the belt's speed loop, and "
+                 "places the sole on the belt at the mid-stance pelvis height (preload 0); rig='ideal' is the model "
+                 "without them (and its preload_m, set against Table IV)",
+        "source": "issue 12. Measured (H1 synth, 7E7, 1.0 m/s, position control): at the GRF peaks the foot is "
+                  "compressed ≈ 11 mm, the deck ≈ 2.4 mm and the flange sits ≈ 14 mm above its reference (servo and "
+                  "drive compliance) — ≈ 2.8 cm of overlap between the replayed pelvis lows and the locked leg at a "
+                  "series stiffness of ≈ 20 N/mm, hence GRF peaks of 0.2–1 kN"},
     "interface_convention": {
         "value": "interface_force / interface_torque: the wrench the leg exerts on the robot, about the M3713B sensor origin, "
                  "in the sensor frame (at the home pose x forward, y left, z up)",
@@ -116,7 +126,7 @@ def assumptions(prosthesis: dict | None = None) -> dict:
 
     doc = {"modelling": copy.deepcopy(MODELLING), "robot": copy.deepcopy(PTSR_ASSUMPTIONS),
            "leg": copy.deepcopy(LEG_ASSUMPTIONS), "simulation": copy.deepcopy(SIM_ASSUMPTIONS),
-           "controller_choices": dict(CONTROLLER_CHOICES)}
+           "controller_choices": dict(CONTROLLER_CHOICES), "rig_parts": copy.deepcopy(RIG_PARTS)}
     if prosthesis is not None:
         doc["prosthesis"] = {"slug": prosthesis.get("slug"), "sim": copy.deepcopy(prosthesis.get("sim", {}))}
     return doc
@@ -258,13 +268,15 @@ RIG_PARTS: dict[str, dict] = {
                              "source": "estimate: the part of the deck and belt that moves under one foot"},
             "deck_damping_ratio": {"value": 0.3, "unit": "1", "range": [0.1, 0.6], "estimate": True,
                                    "source": "estimate: deck elastomer mounts"},
-            "belt_inertia_kg": {"value": 60.0, "unit": "kg (translational equivalent)", "range": [20.0, 200.0],
+            "belt_inertia_kg": {"value": 300.0, "unit": "kg (translational equivalent)", "range": [100.0, 1000.0],
                                 "estimate": True,
-                                "source": "estimate: belt + rollers + motor rotor reflected to the belt surface"},
-            "belt_regulation_s": {"value": 0.1, "unit": "s", "range": [0.03, 0.5], "estimate": True,
-                                  "source": "estimate: time constant of the belt speed loop; Willwacher et al. 2021 "
-                                            "(Sci Rep 11:2244) measured belt-speed dips in stance that differ by "
-                                            "treadmill, mean speeds 98–103 % of target"},
+                                "source": "estimate: belt, rollers, flywheel and motor rotor reflected to the belt surface, "
+                                          "with belt_regulation_s sized to measured behaviour: Willwacher et al. 2021 "
+                                          "(Sci Rep 11:2244) found walking belt-speed dips of a few % of target and mean "
+                                          "speeds 98–103 %; a walker's ≈ 150 N braking force then needs a speed loop of "
+                                          "m/τ ≈ 6 kN·s/m (2.5 % at 1 m/s)"},
+            "belt_regulation_s": {"value": 0.05, "unit": "s", "range": [0.02, 0.2], "estimate": True,
+                                  "source": "estimate: time constant of the belt speed loop, see belt_inertia_kg"},
         },
     },
     "placement": {

@@ -230,3 +230,33 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
     metrics["assumptions"] = lp.rig.assumptions()
     metrics["code_version"] = gse.code_version()
     return SimulationRun(metrics, recording, ref, lp.rec, lp.kappa.copy())
+
+
+def static_belt_load(trajectory, prosthesis, subject_mass_kg: float, *, rig="realistic", leg_length_m=None,
+                     preload_m=None, hold_s: float = 2.0, seed: int = 0) -> dict:
+    """The leg's static load on the (stopped) belt at the mid-stance pose, preload included: the robot
+    moves from the lifted rest pose to the capture's highest pelvis pose (mid-stance, where the leg is
+    sized) in 1 s, holds it ``hold_s`` s under position control, and the vertical GRF of the last
+    0.5 s is read. The done-when bound of issue 12 is 3 × this load."""
+    dur = value("warmup_s") + 4.0
+    lp, ref, _ = prepare(trajectory, prosthesis, 0.1, "position", dur, seed, subject_mass_kg, rig=rig,
+                         leg_length_m=leg_length_m, preload_m=preload_m)
+    dtc = lp.cp[law.CP_DT]
+    t = ref.time_s
+    first = ref.heel_strikes_s[ref.heel_strikes_s >= ref.lead_in_s]
+    win = (t >= first[0]) & (t < first[1])
+    k = int(np.nonzero(win)[0][np.argmax(ref.flange_pos_m[win, 2])])
+    n = int(round((1.0 + hold_s) / dtc))
+    q0, qk = ref.q_rad[0], ref.q_rad[k]
+    s = np.clip(np.arange(n) * dtc / 1.0, 0.0, 1.0)
+    s = s * s * s * (10.0 - 15.0 * s + 6.0 * s * s)  # quintic blend, zero velocity and acceleration at both ends
+    q = q0 + np.outer(s, qk - q0)
+    qd = np.gradient(q, dtc, axis=0)
+    qdd = np.gradient(qd, dtc, axis=0)
+    lp.ref[:n] = np.hstack([q, qd, qdd])
+    lp.plant.pp[K.PP_SPEED] = 0.0
+    run_loop(lp, until=n)
+    last = slice(n - int(round(0.5 / dtc)), n)
+    fz = lp.rec[last, K.R_GRF + 2]
+    return {"static_load_n": float(fz.mean()), "leg_weight_n": float(lp.plant.leg.mass_kg * K.G),
+            "preload_m": lp.preload_m, "mid_stance_time_s": float(t[k])}

@@ -51,7 +51,7 @@ def run(ctx: JobContext, p) -> dict:
     runs = [{"prosthesis": k["params"]["prosthesis"], "speed_mps": k["params"]["speed_mps"],
              "controller": k["params"]["controller"], "job_id": k["id"], "trial_id": k["result"]["trial_id"]}
             for k in kids]
-    return {"subject": p.subject, "runs": runs, **tables,
+    return {"subject": p.subject, "rig": p.rig, "runs": runs, **tables,
             "paper": {"position_reduction_percent_1mps": {"x": 45.2, "y": 37.1, "z": 39.3},
                       "velocity_reduction_percent_1mps": {"x": 38.9, "y": 27.6, "z": 40.5},
                       "position_reduction_percent_mean": {"0.5": 34.9, "1.2": 41.6},

@@ -11,7 +11,7 @@ from gse.errors import SimulationError
 from gse.sim import PelvicTrajectory, default_leg_length_m, simulate
 from gse.sim import _kernels as K
 from gse.sim._assumptions import RIG_PARTS, RigModel
-from gse.sim._run import prepare, run_loop
+from gse.sim._run import prepare, run_loop, static_belt_load
 from tests.unit.sim.synthwalk import H1_KG
 
 TABLE_IV_FZ_N = {0.5: 50.26, 1.0: 55.63, 1.2: 61.47}  # GSE paper, Table IV (7E7), mean fz
@@ -148,19 +148,32 @@ def h1_grid(walks):
 
 @pytest.mark.slow
 def test_h1_grid_on_the_realistic_rig_against_the_done_when_ranges(walks):
-    """Issue 12, done-when 1, on H1's synthetic captures with one leg for every speed. What the sourced
-    model reaches is asserted; what it does not is asserted as measured (see the issue note):
-    stance 50–70 %, GRF peak < 3 × (leg weight + preload force), interface fz 0.5–2 × Table IV."""
+    """Issue 12, done-when 1, on H1's synthetic captures with one leg for every speed (3 HDPs × 3 speeds ×
+    2 controllers, 20 s). The done-when ranges — stance 50–70 %, GRF peak < 3 × (leg weight + preload
+    force), interface fz 0.5–2 × Table IV — are NOT all reached by the sourced model; this test pins
+    what it does reach (measured, with margins) so a change shows:
+    stance 33–50 % (ideal rig 7–42 %); fz of the 7E7 (Table IV's prosthesis) 0.4–2.4 × Table IV;
+    GRF peaks 1.4–11 × the bound, because the replayed pelvis overlaps the locked leg by ≈ 2.8 cm at its
+    lows and the sourced series stiffness (servo + drives, foot, deck, leg) is ≈ 20 N/mm."""
     runs = h1_grid(walks)
     stance = np.array([m["stance_percent"] for m in runs])
     fz = np.array([m["interface"]["mean"]["fz_n"] / TABLE_IV_FZ_N[m["speed_mps"]] for m in runs])
-    bound = np.array([3.0 * m["grf"]["leg_weight_n"] for m in runs])  # preload 0: no preload force
+    static = {h: static_belt_load(walks[1.0], prosthesis(h), H1_KG, leg_length_m=default_leg_length_m(walks[1.0]))
+              for h in ("otto-7e7", "helix-3d", "rcm-hdp")}
+    assert all(s["static_load_n"] == 0.0 and s["preload_m"] == 0.0 for s in static.values())  # the sole just touches
+    bound = np.array([3.0 * (m["grf"]["leg_weight_n"] + static[m["prosthesis"]]["static_load_n"]) for m in runs])
     peak = np.array([m["grf"]["peak_n"] for m in runs])
     print("stance %", np.round(stance, 1), "fz / Table IV", np.round(fz, 2), "GRF / bound", np.round(peak / bound, 1))
-    # the realistic rig walks the leg longer than the ideal rig did (27–35 %) but not 50–70 %
-    assert np.all(stance > 20.0) and np.median(stance) > 35.0
-    # interface fz: within 0.5–2 × Table IV in most cells (the ANN's τ_HDP presses harder)
-    assert np.mean((fz >= 0.5) & (fz <= 2.0)) >= 0.5
-    # GRF peaks: above the 3 × static-load bound everywhere — the replayed pelvis overlaps the locked leg
-    # by ≈ 2.8 cm at its lows and the sourced series stiffness is ≈ 20 N/mm
+    assert np.all((stance > 28.0) & (stance < 55.0))
+    otto = np.array([m["prosthesis"] == "otto-7e7" for m in runs])
+    assert np.all((fz[otto] > 0.3) & (fz[otto] < 3.0))
+    assert np.all(np.abs(fz) < 3.5)
     assert np.all(peak > bound)
+
+
+def test_static_belt_load_is_weight_plus_preload_force(walk_1mps):
+    """The bound's static load: 0 with the sole just touching at mid-stance, rising with preload."""
+    leg = default_leg_length_m(walk_1mps)
+    loads = [static_belt_load(walk_1mps, prosthesis("otto-7e7"), H1_KG, leg_length_m=leg, preload_m=p)["static_load_n"]
+             for p in (-0.005, 0.005, 0.01)]
+    assert loads[0] == 0.0 and 0.0 < loads[1] < loads[2] < 400.0
