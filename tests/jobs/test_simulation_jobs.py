@@ -50,6 +50,10 @@ def test_simulate_stores_a_simulated_trial_and_reports_tracking(client, users, h
     assert {"peak_n", "peak_n_per_kg"} <= set(res["grf"]) and 0 < res["stance_percent"] < 100
     assert res["seed"] == 3 and res["code_version"] and res["simulated_time_s"] == pytest.approx(10, abs=0.01)
     assert {s["parameter"] for s in res["symmetry"]} >= {"hip_angle", "grf_vertical"}
+    # the realistic rig by default, its assumptions with sources, the paper's plausibility figures
+    assert res["rig"] == "realistic" and all(a["source"] and a["enabled"] for a in res["assumptions"])
+    assert {"stance_percent", "swing_initiation_percent", "max_extension_percent"} <= set(res["gait"])
+    assert res["grf"]["peak_pressure_n_per_cm2"] > 0
 
     trial = client.get(f"/api/v1/trials/{res['trial_id']}", headers=users.h("viewer")).json()
     assert (trial["source"], trial["prosthesis"], trial["controller"], trial["speed_mps"]) == \
@@ -74,12 +78,16 @@ def test_the_same_seed_gives_the_same_result(client, users, h1_capture, worker):
 
 def test_a_study_fans_out_and_tabulates(client, users, h1_capture, worker):
     r = _submit(client, users, "study", {"subject": "H1", "prostheses": ["otto-7e7"], "speeds_mps": [1.0],
-                                         "controllers": ["position", "ann"], "duration_s": 10, "seed": 1})
+                                         "controllers": ["position", "ann"], "duration_s": 10, "seed": 1,
+                                         "rig": "ideal"})
     assert r.status_code == 201, r.text
     done = wait_job(client, users.h("viewer"), r.json()["id"], timeout=400)
     assert done["status"] == "succeeded", done["error"]
     res = done["result"]
-    assert len(done["children"]) == 2 and len(res["runs"]) == 2
+    assert len(done["children"]) == 2 and len(res["runs"]) == 2, done
+    assert res["rig"] == "ideal"
+    child = client.get(f"/api/v1/jobs/{done['children'][0]}", headers=users.h("viewer")).json()
+    assert child["params"]["rig"] == "ideal"
     assert {(x["prosthesis"], x["speed_mps"], x["controller"]) for x in res["runs"]} == \
         {("otto-7e7", 1.0, "position"), ("otto-7e7", 1.0, "ann")}
     (red,) = res["reductions"]
@@ -96,6 +104,7 @@ def test_a_study_fans_out_and_tabulates(client, users, h1_capture, worker):
     ({"subject": "H1", "speed_mps": 0.05}, "speed_mps"),
     ({"subject": "H1", "controller": "pid"}, "controller"),
     ({"subject": "H1", "trial": 9999}, "trial"),
+    ({"subject": "H1", "rig": "wobbly"}, "rig"),
 ])
 def test_bad_simulate_parameters_are_refused(client, users, params, field):
     r = _submit(client, users, "simulate", params)
