@@ -6,6 +6,9 @@ as a multiple of bare pinocchio (2 `aba` + 1 `rnea` per ms on the same plant mod
 at 0.5 ms plus one inverse-dynamics call for the 1 kHz controller), the real-time factor, the wall
 time of a default 25 s run end to end (IK, loop, metrics), and optionally the paper's grid.
 
+Each figure is the best of three interleaved repeats (the bare floor too): load from other work on a
+shared machine only adds time.
+
 Usage: python bench/bench_sim.py [duration_s] [--grid]
 """
 
@@ -62,7 +65,7 @@ def grid(duration=25.0):
             print(f"  {e['speed_mps']:.1f}: " + " ".join(f"{x:7.2f}" for x in e["mean"].values()))
 
 
-def main(duration=20.0, with_grid=False):
+def main(duration=20.0, with_grid=False, repeats=3):
     speed = 1.0
     traj = PelvicTrajectory.from_recording(capture(speed))
     hdp = prosthesis("otto-7e7")
@@ -70,16 +73,19 @@ def main(duration=20.0, with_grid=False):
     for rig in ("ideal", "realistic"):
         lp, _, _ = prepare(traj, hdp, speed, "ann", 7.0, 1, H1_KG, rig=rig)
         run_loop(lp)
-    rows, bare = [], []
-    for rig in ("realistic", "ideal"):
-        for ctrl in ("position", "ann"):
+    # interleaved repeats, best of each (a shared machine's load only ever adds time)
+    best, bare = {}, []
+    cases = [(rig, ctrl) for rig in ("realistic", "ideal") for ctrl in ("position", "ann")]
+    for _ in range(repeats):
+        for rig, ctrl in cases:
             lp, ref, _ = prepare(traj, hdp, speed, ctrl, duration, 1, H1_KG, rig=rig)
-            bare.append(bare_pinocchio_us(lp.plant.model))
+            bare.append(bare_pinocchio_us(lp.plant.model, 5000))
             t0 = time.perf_counter()
             run_loop(lp)
             wall = time.perf_counter() - t0
-            rows.append((rig, ctrl, wall / lp.rec.shape[0] * 1e6, duration / wall))
-    b = float(np.mean(bare))
+            best[rig, ctrl] = min(best.get((rig, ctrl), np.inf), wall)
+    rows = [(rig, ctrl, best[rig, ctrl] / (duration * 1000.0) * 1e6, duration / best[rig, ctrl]) for rig, ctrl in cases]
+    b = float(np.min(bare))
     print(f"bare pinocchio (2 aba + 1 rnea, nv = {lp.plant.model.nv}) per simulated ms: {b:.2f} us")
     for rig, ctrl, us, rtf in rows:
         print(f"{rig:9s} {ctrl:9s}: {us:6.2f} us per simulated ms = {us / b:5.2f} x bare (target <= 2, later <= 1.2); "
