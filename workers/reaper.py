@@ -46,7 +46,7 @@ def reap_once(now: dt.datetime | None = None) -> dict[str, int]:
 
     with session_scope() as db:
         lost = list(db.execute(select(Job.id, Job.attempt_token, Job.attempts, Job.max_attempts, Job.cancel_requested,
-                                      Job.worker, Job.queue)
+                                      Job.worker, Job.queue, Job.phase)
                                .where(Job.status == "running", Job.phase != "waiting",
                                       or_(Job.heartbeat_at.is_(None), Job.heartbeat_at < stale))))
     for row in lost:
@@ -58,7 +58,10 @@ def reap_once(now: dt.datetime | None = None) -> dict[str, int]:
                                              progress_message="cancelled (its worker was lost)"))
                 key = "cancelled"
             elif row.attempts < row.max_attempts:
-                res = db.execute(base.values(status="queued", attempt_token=token, enqueued_at=now, phase="",
+                # a parent re-queued to collect keeps that phase: its children have ended, and running
+                # its first phase again would submit them a second time
+                res = db.execute(base.values(status="queued", attempt_token=token, enqueued_at=now,
+                                             phase="collect" if row.phase == "collect" else "",
                                              reserved_by=None, heartbeat_at=None, worker="",
                                              progress_message=f"re-queued: worker {row.worker or '?'} was lost"))
                 key = "requeued"

@@ -186,3 +186,22 @@ def test_workers_register_and_heartbeat(client, users, start_worker):
     with session_scope() as db:
         nodes = list(db.scalars(select(WorkerNode)))
     assert len(nodes) == 1 and nodes[0].queues == "short" and nodes[0].stopped_at is None
+
+
+def test_a_parent_lost_while_collecting_is_requeued_to_collect_not_to_resubmit(client, users):
+    """A parent re-queued to collect (its children ended) whose heartbeat is stale keeps its phase when
+    the reaper re-queues it: running its first phase again would submit its children a second time."""
+    import datetime as dt
+
+    from backend.db.models import utcnow
+    from workers.reaper import reap_once
+
+    h = users.h("viewer")
+    job = _submit(client, h, {})
+    with session_scope() as db:
+        db.execute(update(Job).where(Job.id == job["id"]).values(
+            status="running", phase="collect", heartbeat_at=utcnow() - dt.timedelta(seconds=60)))
+    reap_once()
+    with session_scope() as db:
+        row = db.get(Job, job["id"])
+        assert (row.status, row.phase) == ("queued", "collect")

@@ -84,7 +84,7 @@ def test_a_study_fans_out_and_tabulates(client, users, h1_capture, worker):
     done = wait_job(client, users.h("viewer"), r.json()["id"], timeout=400)
     assert done["status"] == "succeeded", done["error"]
     res = done["result"]
-    assert len(done["children"]) == 2 and len(res["runs"]) == 2, done
+    assert len(done["children"]) == 2 and len(res["runs"]) == 2, worker.log()[-6000:]
     assert res["rig"] == "ideal"
     child = client.get(f"/api/v1/jobs/{done['children'][0]}", headers=users.h("viewer")).json()
     assert child["params"]["rig"] == "ideal"
