@@ -9,7 +9,7 @@ from fastapi import FastAPI
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend import errors
-from backend.routers import auth, jobs, models, subjects, system, trials
+from backend.routers import auth, jobs, models, references, subjects, system, trials
 from backend.settings import get_settings
 
 log = logging.getLogger("gse.api")
@@ -172,7 +172,7 @@ def create_app() -> FastAPI:
     errors.install(app)
     app.include_router(system.router)
     app.include_router(system.router, prefix=API)
-    for r in (auth.router, subjects.router, trials.router, jobs.router, models.router):
+    for r in (auth.router, subjects.router, trials.router, jobs.router, models.router, references.router):
         app.include_router(r, prefix=API)
     try:
         from frontend.web import install as install_frontend

@@ -43,9 +43,15 @@ register(JobKind("noop", "short", NoopParams, "workers.kinds.noop:run", min_role
 
 class AnalyzeParams(Params):
     trial: int = Field(ge=1, le=MAX_ID, description="trial id")
+    reference: str | None = Field(default=None, min_length=1, max_length=64,
+                                  description="normative reference id (GET /references); default: the published "
+                                              "set of the trial's speed class")
 
 
 def _check_analyze(db: Any, p: AnalyzeParams) -> None:
+    from backend.services.references import check_reference_id
+
+    check_reference_id(db, p.reference)
     _check_trial(db, p.trial)
 
 

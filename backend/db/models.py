@@ -333,3 +333,27 @@ class WorkerNode(Base):
     started_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
     last_seen_at: Mapped[dt.datetime] = mapped_column(default=utcnow)
     stopped_at: Mapped[dt.datetime | None] = mapped_column(nullable=True)
+
+
+class GaitReference(Base):
+    """A lab's frozen normative reference: a named, versioned set built once from chosen captures.
+
+    ``contributions`` holds each capture's own bands (display units, per kg where shown so), so the
+    set never changes after it is made and a subject's own cycles can be left out when that subject is
+    the one under analysis."""
+
+    __tablename__ = "gait_references"
+    __table_args__ = (UniqueConstraint("name", "version"),)
+
+    id: Mapped[int] = mapped_column(Integer, primary_key=True)
+    name: Mapped[str] = mapped_column(String(200))
+    version: Mapped[int] = mapped_column(Integer, default=1)
+    population: Mapped[str] = mapped_column(Text, default="")
+    speed_class: Mapped[str | None] = mapped_column(String(32), nullable=True)
+    speed_mps: Mapped[float | None] = mapped_column(Float, nullable=True)  # mean speed of its captures
+    trial_ids: Mapped[list[Any]] = mapped_column(default=list)
+    contributions: Mapped[list[Any]] = mapped_column(default=list)  # [{"trial_id", "subject_id", "bands": {q: band}}]
+    spatiotemporal: Mapped[dict[str, Any]] = mapped_column(default=dict)
+    notes: Mapped[str] = mapped_column(Text, default="")
+    created_by: Mapped[int | None] = mapped_column(ForeignKey("users.id", ondelete="SET NULL"), nullable=True)
+    created_at: Mapped[dt.datetime] = mapped_column(default=utcnow)

@@ -32,10 +32,11 @@ def get_trial(db, trial_id: int) -> Trial:
     return t
 
 
-def start_analysis(db, trial: Trial, user_id: int | None) -> Job | None:
+def start_analysis(db, trial: Trial, user_id: int | None, reference: str | None = None) -> Job | None:
     """Queue the trial's analysis; a broker failure is recorded on the job, not raised."""
+    params = {"trial": trial.id, **({"reference": reference} if reference else {})}
     try:
-        job, _ = job_service.submit(db, "analyze", {"trial": trial.id}, user_id=user_id)
+        job, _ = job_service.submit(db, "analyze", params, user_id=user_id)
     except Problem as exc:
         job_id = getattr(exc, "job_id", None)
         job = db.get(Job, job_id) if job_id else None
@@ -144,9 +145,15 @@ def read_stream(trial_id: IdPath, name: str, request: Request, db: SessionDep, u
 
 
 @router.post("/trials/{trial_id}/analyze", status_code=202, summary="Run the trial's analysis again")
-def reanalyze(trial_id: IdPath, db: SessionDep, user: Clinician):
+def reanalyze(trial_id: IdPath, db: SessionDep, user: Clinician,
+              reference: Annotated[str | None, Query(min_length=1, max_length=64,
+                                                      description="reference id (GET /references)")] = None):
     t = get_trial(db, trial_id)
-    job = start_analysis(db, t, user.id)
+    if reference:
+        from backend.services.references import check_reference_id
+
+        check_reference_id(db, reference)
+    job = start_analysis(db, t, user.id, reference)
     return {"job_id": job.id if job else None}
 
 

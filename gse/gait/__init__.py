@@ -13,8 +13,8 @@ from gse.gait._analysis import (HIP_SI_LIMIT_PERCENT, KNEE_SI_LIMIT_PERCENT, MEA
 from gse.gait._cycles import PERCENT, QUANTITIES, CycleBand, GaitCycle, cycle_band, gait_cycles, normalise_cycles
 from gse.gait._events import detect_events, marker_label
 from gse.gait._kinematics import marker_joint_angles
-from gse.gait._reference import (Reference, ReferenceBand, curve_residuals, default_reference, dimensionless_speed,
-                                 pool_bands, published_reference, published_references, speed_class,
+from gse.gait._reference import (Reference, ReferenceBand, compare_with_reference, curve_residuals, default_reference, dimensionless_speed,
+                                 leg_length_from_height, pool_bands, published_reference, published_references, speed_class,
                                  spatiotemporal_ranges)
 from gse.gait._smoothing import smooth
 from gse.gait._symmetry import DEFAULT_SUMMARY, SymmetryResult, si_undefined_reason, symmetry_index
@@ -22,7 +22,7 @@ from gse.gait._symmetry import DEFAULT_SUMMARY, SymmetryResult, si_undefined_rea
 __all__ = [
     "CycleBand", "DEFAULT_SUMMARY", "GaitAnalysis", "GaitCycle", "HIP_SI_LIMIT_PERCENT", "KNEE_SI_LIMIT_PERCENT",
     "MEAN_SI_DEFINITION", "PERCENT", "QUANTITIES", "Reference", "ReferenceBand", "SymmetryResult",
-    "curve_residuals", "default_reference", "dimensionless_speed", "pool_bands", "published_reference",
-    "published_references", "speed_class", "spatiotemporal_ranges", "analyze", "cycle_band", "detect_events",
+    "compare_with_reference", "curve_residuals", "default_reference", "dimensionless_speed", "pool_bands", "published_reference",
+    "published_references", "speed_class", "spatiotemporal_ranges", "leg_length_from_height", "analyze", "cycle_band", "detect_events",
     "gait_cycles", "marker_joint_angles", "marker_label", "normalise_cycles", "si_undefined_reason", "smooth", "symmetry_index",
 ]

@@ -312,3 +312,45 @@ def _json(a) -> list[float | None]:
 
 def _arr(v) -> np.ndarray:
     return np.array([np.nan if x is None else x for x in v], dtype=float)
+
+
+PER_KG_UNITS = {"grf_vertical": "N/kg", "hip_moment": "N·m/kg", "knee_moment": "N·m/kg", "ankle_moment": "N·m/kg"}
+
+
+def compare_with_reference(cycles: dict, reference: Reference, mass_kg: float | None = None,
+                           spatiotemporal: dict | None = None) -> dict:
+    """An analysis read against a reference: per quantity and side, the RMS difference of the trial's
+    mean curve from the reference's mean and the share of the cycle inside mean ± 1 SD; stance % against
+    the reference's range. ``cycles[q][side]`` are band documents (``CycleBand.to_dict``)."""
+    rows = []
+    for q, sides in cycles.items():
+        ref = reference.bands.get(q)
+        if ref is None:
+            continue
+        for side, b in sides.items():
+            if not b or not b.get("n"):
+                continue
+            mean = _arr(b["mean"])
+            if q in PER_KG_UNITS:
+                if not mass_kg:
+                    continue
+                mean = mean / mass_kg
+            d = mean - ref.mean
+            ok = np.isfinite(d)
+            if not ok.any():
+                continue
+            rows.append({"quantity": q, "side": side, "units": ref.units, "n_cycles": int(b["n"]),
+                         "rms_difference": float(np.sqrt(np.mean(d[ok] ** 2))),
+                         "mean_offset": float(np.mean(d[ok])),
+                         "within_1sd_percent": float(100.0 * np.mean(np.abs(d[ok]) <= ref.sd[ok]))})
+    out = {"curves": rows, "statistic": "RMS over 0–100 % of the cycle of (trial mean − reference mean); "
+                                       "share of the cycle within the reference's mean ± 1 SD"}
+    lo_hi = (reference.spatiotemporal or {}).get("stance_percent")
+    if spatiotemporal and lo_hi:
+        stance = []
+        for side, v in (spatiotemporal.get("stance_percent") or {}).items():
+            if v is not None:
+                stance.append({"side": side, "stance_percent": float(v), "reference_range": list(lo_hi),
+                               "within": bool(lo_hi[0] <= v <= lo_hi[1])})
+        out["stance"] = stance
+    return out

@@ -18,7 +18,8 @@ from workers.runner import JobContext, JobFailed
 
 
 def run(ctx: JobContext, p) -> dict:
-    from gse.gait import analyze
+    from backend.services.references import reference_for
+    from gse.gait import analyze, compare_with_reference
 
     with session_scope() as db:
         trial = db.get(Trial, p.trial, options=[selectinload(Trial.streams), selectinload(Trial.subject)])
@@ -26,6 +27,7 @@ def run(ctx: JobContext, p) -> dict:
             raise JobFailed(f"trial {p.trial} does not exist")
         mass = trial.subject.mass_kg if trial.subject else None
         key = f"{trial.store_prefix}/cycles.json"
+        reference = reference_for(db, trial, getattr(p, "reference", None))
         ctx.progress(0.1, "reading streams")
         recording = load_recording(ctx.store, trial)
     ctx.check_cancel()
@@ -33,6 +35,8 @@ def run(ctx: JobContext, p) -> dict:
     result = analyze(recording, subject_mass_kg=mass)
     doc = result.to_dict()
     bands = {q: {side: band.to_dict() for side, band in sides.items()} for q, sides in result.cycles.items()}
+    doc["reference"] = reference.tag()
+    doc["reference_comparison"] = compare_with_reference(bands, reference, mass, doc.get("spatiotemporal"))
     ctx.check_cancel()
     ctx.track(key)
     ctx.store.put_bytes(key, json.dumps(bands, allow_nan=False).encode())
@@ -40,5 +44,5 @@ def run(ctx: JobContext, p) -> dict:
         # Only the trial's current analysis job may write its document.
         db.execute(update(Trial).where(Trial.id == p.trial, Trial.analysis_job_id == ctx.job_id)
                    .values(analysis=doc))
-    ctx.log(f"{sum(doc['cycles'].values())} cycles; suitable: {doc['suitable']}")
+    ctx.log(f"{sum(doc['cycles'].values())} cycles; suitable: {doc['suitable']}; reference: {reference.label()}")
     return doc
