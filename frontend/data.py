@@ -3,7 +3,7 @@
 The backend's own documents are reused (``trial_document``, ``job_document``,
 ``model_document``); this module adds the views a clinician reads: gait-cycle curves of a trial
 (from its analysis, or computed from its streams for simulated trials that were not analysed),
-the able-bodied reference band (mean ± SD of the healthy captures at the same speed), a
+the normative reference band (a named, fixed published or lab set, see backend/services/references.py), a
 subject's symmetry and suitability, and grids of simulated runs (a study, or the latest runs of
 chosen prostheses) for the comparison figures.
 """
@@ -22,7 +22,6 @@ from sqlalchemy.orm import Session, selectinload
 from backend.db.models import Job, Prosthesis, Subject, Trial
 from backend.storage import get_store
 
-SPEED_TOL_MPS = 0.05
 
 # Display names and units of the gait quantities (cycles documents carry deg, deg/s, N, N·m).
 QUANTITY_LABELS = {
@@ -134,60 +133,45 @@ def trial_band(db: Session, trial: Trial, quantity: str, side: str, normalise: b
     return per_kg(band, quantity, mass) if normalise else band
 
 
-# --- the able-bodied reference band --------------------------------------------------------
+# --- the normative reference band ----------------------------------------------------------
 
-_ref_cache: dict[tuple, Band | None] = {}
+def trial_reference(db: Session, trial: Trial | None, speed_mps: float | None = None):
+    """The named, fixed reference a trial is read against (``gse.gait.Reference``): the one its analysis
+    names (a lab set without the trial's own subject), else the published set of its speed class."""
+    from backend.services import references
+    from backend.errors import Problem
+
+    if trial is None:
+        from gse.gait import default_reference
+
+        return default_reference(speed_mps)
+    named = ((trial.analysis or {}).get("reference") or {}).get("id")
+    if named:
+        try:
+            return references.reference_for(db, trial, named)
+        except Problem:
+            pass  # a lab set since deleted: fall back to the published default
+    if speed_mps is not None and trial.speed_mps != speed_mps:
+        from gse.gait import default_reference
+
+        return default_reference(speed_mps, references.leg_length_m(trial.subject))
+    return references.reference_for(db, trial)
 
 
-def reference_band(db: Session, quantity: str, speed_mps: float | None) -> Band | None:
-    """Mean ± SD over the cycles of every analysed able-bodied capture at this speed (both sides,
-    each normalised by its subject's mass where the quantity is shown per kg).
-
-    Kept while the set of those captures, their analyses and their subjects' masses stay the same."""
-    if speed_mps is None:
+def reference_band(db: Session, quantity: str, speed_mps: float | None, trial: Trial | None = None,
+                   reference=None) -> Band | None:
+    """The reference's mean ± SD of ``quantity`` in display units (per kg where the trial's curves are),
+    labelled with the reference's name and size; None when the reference carries no such band."""
+    if reference is None:
+        if trial is None and speed_mps is None:
+            return None
+        reference = trial_reference(db, trial, speed_mps)
+    b = reference.bands.get(quantity)
+    if b is None:
         return None
-    trials = list(db.scalars(
-        select(Trial).join(Subject, Subject.id == Trial.subject_id)
-        .where(Subject.group == "able-bodied", Trial.source == "capture", Trial.analysis.is_not(None),
-               Trial.speed_mps.between(speed_mps - SPEED_TOL_MPS, speed_mps + SPEED_TOL_MPS))
-        .options(selectinload(Trial.subject)).order_by(Trial.id)))
-    key = (quantity, round(speed_mps, 2),
-           tuple((t.id, t.analysis_job_id, t.subject.mass_kg if t.subject else None) for t in trials))
-    with _cache_lock:
-        if key in _ref_cache:
-            return _ref_cache[key]
-    parts = []
-    units = ""
-    codes = set()
-    for t in trials:
-        for side in ("left", "right"):
-            b = trial_band(db, t, quantity, side)
-            if b is None or b.n == 0:
-                continue
-            parts.append(b)
-            units = b.units
-            codes.add(t.subject.code)
-    band = _pool(parts, units, f"healthy captures of {', '.join(sorted(codes))} at {speed_mps:g} m/s") if parts else None
-    with _cache_lock:
-        if len(_ref_cache) > 512:
-            _ref_cache.pop(next(iter(_ref_cache)))
-        _ref_cache[key] = band
-    return band
-
-
-def _pool(parts: list[Band], units: str, label: str) -> Band:
-    """Pooled mean and SD of several bands, weighting each by its number of cycles."""
-    n = np.array([p.n for p in parts], dtype=float)
-    mean = np.array([[np.nan if v is None else v for v in p.mean] for p in parts])
-    sd = np.array([[np.nan if v is None else v for v in p.sd] for p in parts])
-    w = n[:, None] * np.isfinite(mean)
-    tot = w.sum(axis=0)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        m = np.nansum(w * mean, axis=0) / tot
-        second = np.nansum(w * (np.nan_to_num(sd) ** 2 + np.nan_to_num(mean) ** 2), axis=0) / tot
-        s = np.sqrt(np.maximum(second - m ** 2, 0.0))
     clean = lambda a: [None if not np.isfinite(v) else float(v) for v in a]  # noqa: E731
-    return Band(list(parts[0].percent), clean(m), clean(s), int(n.sum()), units, label)
+    return Band([float(p) for p in range(101)], clean(b.mean), clean(b.sd), int(b.n or 0), b.units,
+                reference.label())
 
 
 # --- subjects ----------------------------------------------------------------------------------

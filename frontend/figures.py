@@ -1,6 +1,6 @@
 """Plotly figures of the dashboard and the reports (built here once, drawn by plotly.js).
 
-Every axis carries its unit; gait-cycle figures run 0–100 % with the able-bodied reference band
+Every axis carries its unit; gait-cycle figures run 0–100 % with the named normative reference band
 (mean ± SD, grey) behind the trial's curves, as clinical gait reports draw them. Colours are the
 Okabe–Ito palette, which stays readable with colour-vision deficiencies.
 """
@@ -111,7 +111,7 @@ def cycle_panels(fig_id: str, title: str, panels: list[Panel], cols: int = 1, ca
     for i, p in enumerate(panels):
         r, c = i // cols + 1, i % cols + 1
         if p.reference is not None:
-            name = "able-bodied reference, mean ± SD"
+            name = f"reference: {p.reference.label}, mean ± SD" if p.reference.label else "reference, mean ± SD"
             for tr in _band_traces(p.reference, name, "rgba(90,90,90,0.9)", REFERENCE_FILL, "reference",
                                    name not in seen, dash="dot"):
                 fig.add_trace(tr, row=r, col=c)

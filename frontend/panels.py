@@ -46,18 +46,17 @@ def bypass_result(db: Session, trial) -> dict | None:
     return job.result if job is not None and job.kind == "bypass" and job.result else None
 
 
-def _ref_caption(refs: dict[str, object], speed: float | None) -> str:
-    """What the grey band is, and which panels lack one."""
-    if speed is None:
-        return " No able-bodied reference: the trial has no speed."
+def _ref_caption(refs: dict[str, object], reference) -> str:
+    """What the grey band is (the reference's name and size), and which panels lack one."""
     have = [b for b in refs.values() if b is not None]
     missing = [data.QUANTITY_LABELS.get(q, q).lower() for q, b in refs.items() if b is None]
     text = ""
     if have:
-        text += f" Grey band: able-bodied reference, mean ± SD over {have[0].n} gait cycles of the {have[0].label}."
+        text += f" Grey band: normative reference {reference.label()}, mean ± SD."
+        if reference.speed_class and reference.id.startswith("schwartz2008"):
+            text += " Its speed class is the trial's, by dimensionless speed v/√(g·leg length)."
     if missing:
-        text += (f" No able-bodied reference for {', '.join(missing)}: no analysed healthy capture at "
-                 f"{speed:g} m/s carries it.")
+        text += f" No reference band for {', '.join(missing)}: {reference.name} carries none."
     return text
 
 
@@ -79,6 +78,7 @@ def trial_figures(db: Session, trial) -> list[Figure]:
     if bypass and bypass.get("median_cycles"):
         figs.append(bypass_figure("bypass-cycles", bypass["median_cycles"]))
     cycles = data.trial_cycles(db, trial)
+    reference = data.trial_reference(db, trial)
     if "grf_vertical" in cycles:
         curves = []
         units = ""
@@ -87,11 +87,11 @@ def trial_figures(db: Session, trial) -> list[Figure]:
             if b is not None:
                 units = b.units
                 curves.append(Curve(side_name(side, pside), b, _side_colour(side, pside)))
-        ref = data.reference_band(db, "grf_vertical", speed)
+        ref = data.reference_band(db, "grf_vertical", speed, reference=reference)
         figs.append(cycle_panels("gait-grf", "Vertical ground reaction force per gait cycle (Fig. 9)",
                                  [Panel("", y_label("grf_vertical", units), curves, ref)],
                                  caption="Mean ± SD over gait cycles, per kg of body mass; 0 % and 100 %: heel strike."
-                                 + _ref_caption({"grf_vertical": ref}, speed)))
+                                 + _ref_caption({"grf_vertical": ref}, reference)))
     sym = trial_symmetry(trial)
     if sym:
         figs.append(si_figure("si", "Symmetry index per parameter (Fig. 10)", [(_symmetry_name(trial), sym)],
@@ -108,12 +108,12 @@ def trial_figures(db: Session, trial) -> list[Figure]:
             if b is not None:
                 units = b.units
                 curves.append(Curve(side_name(side, pside), b, _side_colour(side, pside)))
-        refs[q] = data.reference_band(db, q, speed)
+        refs[q] = data.reference_band(db, q, speed, reference=reference)
         panels.append(Panel(data.QUANTITY_LABELS[q], y_label(q, units), curves, refs[q]))
     if panels:
         figs.append(cycle_panels("gait-kinematics", "Hip (and knee) angle, angular velocity and moment (Fig. 8)",
                                  panels, cols=2, caption="Mean ± SD over gait cycles; moments per kg of body mass."
-                                 + _ref_caption(refs, speed)))
+                                 + _ref_caption(refs, reference)))
     if trial.source == "simulated":
         f = data.stream_series(trial, "interface_force")
         t = data.stream_series(trial, "interface_torque")
@@ -181,18 +181,26 @@ def grid_figures(db: Session, runs: list[Run], controller: str | None = None, wi
                 curves.append(Curve(r.prosthesis_name, b, colour[r.prosthesis_name], show_sd=len(names) == 1))
         return curves, units
 
+    def reference_at(s: float):
+        first = next((r.trial for r in sel if round(r.speed_mps, 2) == s and r.trial is not None), None)
+        return data.trial_reference(db, first, s) if first is not None else data.trial_reference(db, None, s)
+
+    references = {s: reference_at(s) for s in speeds}
+    ref_names = "; ".join(f"{s:g} m/s: {references[s].label()}" for s in speeds)
     # Fig. 9: GRF per speed, one curve per prosthesis (the prosthetic side)
     panels, refs = [], {}
     for i, s in enumerate(speeds):
         curves, units = bands("grf_vertical", s)
-        refs[s] = data.reference_band(db, "grf_vertical", s)
+        refs[s] = data.reference_band(db, "grf_vertical", s, reference=references[s])
         panels.append(Panel(f"{s:g} m/s", "GRF (N/kg)" if i == 0 else "", curves, refs[s]))
     if any(p.curves for p in panels):
         figs.append(cycle_panels("grid-grf", f"Vertical ground reaction force per gait cycle (Fig. 9), {ctrl}",
                                  panels, cols=min(3, len(panels)),
                                  caption="Prosthetic side of each simulated run, mean over gait cycles, per kg of "
-                                         "body mass; grey band: able-bodied reference (mean ± SD of the healthy "
-                                         "captures at the same speed)."))
+                                         "body mass; grey band (where the reference has one): normative reference "
+                                         f"mean ± SD ({ref_names})."
+                                         + ("" if any(refs.values()) else " The references carry no vertical GRF "
+                                                                          "band.")))
     # Fig. 10: SI per prosthesis, one figure per speed, all on one scale
     groups_by_speed = {s: [(r.prosthesis_name, r.symmetry) for r in by_speed(sel)
                            if round(r.speed_mps, 2) == s and r.symmetry] for s in speeds}
@@ -207,18 +215,18 @@ def grid_figures(db: Session, runs: list[Run], controller: str | None = None, wi
     for q in ("hip_angle", "hip_velocity", "hip_moment"):
         for i, s in enumerate(speeds):
             curves, units = bands(q, s)
-            ref = data.reference_band(db, q, s)
+            ref = data.reference_band(db, q, s, reference=references[s])
             if ref is None:
                 missing.add(data.QUANTITY_LABELS[q].lower())
             panels.append(Panel(f"{data.QUANTITY_LABELS[q]}, {s:g} m/s", y_label(q, units) if i == 0 else "",
                                 curves, ref))
     if any(p.curves for p in panels):
-        note = (f" No able-bodied reference for {', '.join(sorted(missing))}: the healthy captures carry none."
+        note = (f" No reference band for {', '.join(sorted(missing))}: the reference carries none."
                 if missing else "")
         figs.append(cycle_panels("grid-hip", f"Prosthetic hip angle, angular velocity and moment (Fig. 8), {ctrl}",
                                  panels, cols=len(speeds) if len(speeds) > 1 else 3, height_per_row=280,
                                  caption="Mean over gait cycles of each prosthesis; moments per kg of body mass; "
-                                         "grey band: able-bodied reference (hip of the healthy captures)." + note))
+                                         f"grey band: normative reference, mean ± SD ({ref_names})." + note))
     rows = [{"prosthesis": r.prosthesis_name, "speed_mps": r.speed_mps, **(r.metrics.get("interface") or {})}
             for r in by_speed(sel) if (r.metrics.get("interface") or {}).get("mean")]
     if rows:

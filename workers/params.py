@@ -98,6 +98,12 @@ class SimulateParams(Params):
     knee_free: bool = Field(default=False, description="free 3R60 knee instead of the tests' fixed knee")
     leg_length_m: float | None = Field(default=None, gt=0.5, lt=1.3,
                                        description="sensor face to sole (default: sized from the replayed capture)")
+    allow_unsuitable: bool = Field(default=False, description="replay a capture that fails the paper's suitability "
+                                                              "rule (hip |SI| < 20 %, knee |SI| <= 15 %); the run is "
+                                                              "marked unsuitable_capture")
+    reference: str | None = Field(default=None, min_length=1, max_length=64,
+                                  description="normative reference id (GET /references) the run is read against; "
+                                              "default: the published set of the speed's class")
 
 
 def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], field: str) -> None:
@@ -120,7 +126,10 @@ def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], fiel
 
 
 def _check_simulate(db: Any, p: SimulateParams) -> None:
+    from backend.services.references import check_reference_id
+
     _check_subject_prosthesis(db, p.subject, [p.prosthesis], "prosthesis")
+    check_reference_id(db, p.reference)
     if p.trial is not None:
         from backend.db.models import Subject, Trial
 
@@ -129,6 +138,49 @@ def _check_simulate(db: Any, p: SimulateParams) -> None:
             raise _problem("trial", f"trial {p.trial} does not exist")
         if t.source != "capture" or db.get(Subject, t.subject_id).code != p.subject:
             raise _problem("trial", f"trial {p.trial} is not a capture of subject {p.subject}")
+    if not p.allow_unsuitable:
+        _check_suitable(db, p.subject, [(p.speed_mps, p.trial)])
+
+
+def _check_suitable(db: Any, subject_code: str, picks: list[tuple[float, int | None]]) -> None:
+    """GSE paper III-A: a capture failing the suitability rule does not drive the robot unless asked.
+
+    A capture not yet analysed (or whose SI cannot be formed) is not refused here: its run records
+    ``suitable: null``."""
+    from sqlalchemy import select
+
+    from backend.db.models import Subject
+    from backend.errors import Problem
+    from gse.gait import HIP_SI_LIMIT_PERCENT, KNEE_SI_LIMIT_PERCENT
+    from workers.kinds.simulate import pick_capture
+    from workers.runner import JobFailed
+
+    subject = db.scalar(select(Subject).where(Subject.code == subject_code))
+    bad = []
+    for speed, trial_id in picks:
+        try:
+            capture = pick_capture(db, subject, speed, trial_id)
+        except JobFailed:
+            continue  # no capture to replay: the job fails with that message
+        a = capture.analysis or {}
+        if a.get("suitable") is False:
+            s = a.get("suitability") or {}
+            bad.append({"trial": capture.id, "speed_mps": speed,
+                        "hip_angle_si_percent": s.get("hip_angle_si_percent"),
+                        "knee_angle_si_percent": s.get("knee_angle_si_percent")})
+    if bad:
+        fmt = lambda v: "n/a" if v is None else f"{v:.1f} %"  # noqa: E731
+        what = "; ".join(f"trial {b['trial']} (for {b['speed_mps']:g} m/s): hip-angle |SI| "
+                         f"{fmt(b['hip_angle_si_percent'])}, knee-angle |SI| {fmt(b['knee_angle_si_percent'])}"
+                         for b in bad)
+        msg = (f"params.allow_unsuitable: the capture is not suitable for the robot ({what}); the GSE paper's rule "
+               f"needs a hip-angle |SI| below {HIP_SI_LIMIT_PERCENT:g} % and a knee-angle |SI| of at most "
+               f"{KNEE_SI_LIMIT_PERCENT:g} %. Pass allow_unsuitable=true to replay it anyway (the run is marked).")
+        limits = {"hip_angle_si_percent_below": HIP_SI_LIMIT_PERCENT,
+                  "knee_angle_si_percent_at_most": KNEE_SI_LIMIT_PERCENT}
+        raise Problem(422, msg, title="Unsuitable Capture",
+                      errors=[{"loc": ["body", "params", "allow_unsuitable"], "msg": msg, **b, "limits": limits}
+                              for b in bad])
 
 
 register(JobKind("simulate", "long", SimulateParams, "workers.kinds.simulate:run", min_role="clinician",
@@ -145,6 +197,10 @@ class StudyParams(Params):
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
     leg_length_m: float | None = Field(default=None, gt=0.5, lt=1.3,
                                        description="one leg for every run (default: sized from the 1.0 m/s capture)")
+    allow_unsuitable: bool = Field(default=False, description="replay captures that fail the paper's suitability rule "
+                                                              "(each run is marked unsuitable_capture)")
+    reference: str | None = Field(default=None, min_length=1, max_length=64,
+                                  description="normative reference id for every run (default: each speed's class)")
 
     @model_validator(mode="after")
     def _ranges(self):
@@ -157,7 +213,12 @@ class StudyParams(Params):
 
 
 def _check_study(db: Any, p: StudyParams) -> None:
+    from backend.services.references import check_reference_id
+
     _check_subject_prosthesis(db, p.subject, p.prostheses, "prostheses")
+    check_reference_id(db, p.reference)
+    if not p.allow_unsuitable:
+        _check_suitable(db, p.subject, [(v, None) for v in p.speeds_mps])
 
 
 register(JobKind("study", "long", StudyParams, "workers.kinds.study:run", min_role="clinician",

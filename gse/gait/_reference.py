@@ -121,7 +121,7 @@ class Reference:
         elif self.n_subjects:
             size = f"{self.n_subjects} subjects"
         else:
-            size = "published band, mean ± 1 SD"
+            size = "published band"
         return f"{self.name} ({size})"
 
     def tag(self) -> dict:
@@ -354,3 +354,40 @@ def compare_with_reference(cycles: dict, reference: Reference, mass_kg: float | 
                                "within": bool(lo_hi[0] <= v <= lo_hi[1])})
         out["stance"] = stance
     return out
+
+
+# per-stride values of a simulated run (its result's ``per_stride``) -> (reference quantity, summary, units)
+_RUN_SUMMARIES = {"hip_angle_range_deg": ("hip_angle", "range", "deg"),
+                  "hip_moment_peak_nm_per_kg": ("hip_moment", "peak", "N·m/kg")}
+
+
+def reference_summary(reference: Reference, quantity: str, summary: str) -> float | None:
+    """The reference's per-cycle summary of a quantity: the range or the peak magnitude of its mean curve
+    (a lower bound of the mean of per-cycle ranges, which the published data do not give)."""
+    b = reference.bands.get(quantity)
+    if b is None or not np.isfinite(b.mean).any():
+        return None
+    m = b.mean[np.isfinite(b.mean)]
+    return float(np.ptp(m)) if summary == "range" else float(np.abs(m).max())
+
+
+def reference_symmetry(per_stride: dict, reference: Reference) -> list[dict]:
+    """SI (eq. 23) of a simulated run's per-stride summaries against the reference (X_R the reference's
+    summary, X_L the prosthesis's), one row per parameter the reference carries."""
+    from gse.gait._symmetry import symmetry_index
+
+    rows = []
+    for key, (quantity, summary, units) in _RUN_SUMMARIES.items():
+        xl = np.asarray(per_stride.get(key) or [], dtype=float)
+        xr = reference_summary(reference, quantity, summary)
+        if xr is None or xl.size == 0:
+            continue
+        si = np.atleast_1d(symmetry_index(np.full(xl.size, xr), xl))
+        ok = si[np.isfinite(si)]
+        rows.append({"parameter": quantity, "summary": summary, "reference_value": xr,
+                     "prosthetic_value": float(np.mean(xl)), "units": units,
+                     "si_percent_mean": float(ok.mean()) if ok.size else None,
+                     "si_percent_sd": float(ok.std(ddof=1)) if ok.size > 1 else None,
+                     "si_percent_per_stride": [float(v) for v in si], "n_cycles": int(ok.size),
+                     "reference": reference.id})
+    return rows

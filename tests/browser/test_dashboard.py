@@ -154,7 +154,10 @@ def test_upload_a_capture_and_see_its_analysis(clinician, lab, state, tmp_path):
     expect(page.locator("#results")).to_be_visible()
     expect(page.get_by_role("link", name="HD_1.0mps.c3d")).to_be_visible()
     names = page.evaluate("document.getElementById('gait-grf').data.map(t => t.name)")
-    assert {"left side (prosthetic)", "right side (intact)", "able-bodied reference, mean ± SD"} <= set(names)
+    assert {"left side (prosthetic)", "right side (intact)"} <= set(names)
+    # the published reference of the trial's speed class is named in the legend (it has no GRF band)
+    kin_names = page.evaluate("document.getElementById('gait-kinematics').data.map(t => t.name)")
+    assert any(n.startswith("reference: Schwartz et al. 2008") for n in kin_names), kin_names
     si = page.evaluate("document.getElementById('si').data.map(t => [t.name, t.x])")
     assert si and "Hip flexion angle" in si[0][1]
     kin = page.evaluate("document.getElementById('gait-kinematics').data.map(t => t.name)")
@@ -198,7 +201,7 @@ def test_the_simulation_finishes_and_its_trial_has_the_expected_plots(clinician,
     page.goto(lab.url + open_trial)
     state["sim_trial"] = int(page.url.rsplit("/", 1)[1])
     for fig_id, expected in (("tracking-position", {"ANN control"}),
-                             ("gait-grf", {"left side (prosthetic)", "able-bodied reference, mean ± SD"}),
+                             ("gait-grf", {"left side (prosthetic)"}),
                              ("interface", {"fx", "fy", "fz", "tx", "ty", "tz"})):
         names = set(page.evaluate(f"document.getElementById('{fig_id}').data.map(t => t.name)"))
         assert expected <= names, (fig_id, names)
@@ -214,10 +217,10 @@ def test_a_clinician_goes_from_home_to_h1_at_1mps_its_replays_and_the_comparison
     page.goto(lab.url + "/")
     page.get_by_role("link", name="H1 capture at 1.0 m/s").click()
     expect(page.get_by_role("heading", level=1)).to_have_text(re.compile(r"Trial \d+: H1, capture, 1\.00 m/s"))
-    names = page.evaluate("document.getElementById('gait-grf').data.map(t => t.name)")
-    assert "able-bodied reference, mean ± SD" in names
+    names = page.evaluate("document.getElementById('gait-kinematics').data.map(t => t.name)")
+    ref = next(n for n in names if n.startswith("reference: Schwartz et al. 2008"))
     # the reference band sits behind the trial's curves: its traces come first
-    assert names.index("able-bodied reference, mean ± SD") < names.index("left side")
+    assert names.index(ref) < names.index("left side")
     replays = page.locator("section", has=page.get_by_role("heading", name="Simulated test runs replaying this capture"))
     replays.get_by_role("link", name="Otto 7E7 at 1.0 m/s, ANN control").click()
     expect(page.get_by_role("heading", level=1)).to_contain_text("simulated, Otto 7E7, 1.00 m/s, ANN control")
@@ -278,7 +281,9 @@ def test_comparison_and_study_pages(clinician, lab):
     expect(page.get_by_role("heading", name="Interface force and torque (Table IV)")).to_be_visible()
     expect(page.locator("main table").first).to_contain_text("Otto 7E7")
     names = page.evaluate("document.getElementById('grid-grf').data.map(t => t.name)")
-    assert "Otto 7E7" in names and "able-bodied reference, mean ± SD" in names
+    assert "Otto 7E7" in names
+    names = page.evaluate("document.getElementById('grid-hip').data.map(t => t.name)")
+    assert any(n.startswith("reference: Schwartz et al. 2008") for n in names), names
     screenshot(page, "compare")
     for path, name in (("/studies", "studies"), ("/models", "models")):
         page.goto(lab.url + path)

@@ -19,7 +19,7 @@ from workers.runner import JobContext, JobFailed
 
 def run(ctx: JobContext, p) -> dict:
     from backend.services.references import reference_for
-    from gse.gait import analyze, compare_with_reference
+    from gse.gait import analyze, compare_with_reference, implied_body_mass, plausibility_flags
 
     with session_scope() as db:
         trial = db.get(Trial, p.trial, options=[selectinload(Trial.streams), selectinload(Trial.subject)])
@@ -37,6 +37,16 @@ def run(ctx: JobContext, p) -> dict:
     bands = {q: {side: band.to_dict() for side, band in sides.items()} for q, sides in result.cycles.items()}
     doc["reference"] = reference.tag()
     doc["reference_comparison"] = compare_with_reference(bands, reference, mass, doc.get("spatiotemporal"))
+    strides = [c for cs in result.gait_cycles.values() for c in cs]
+    implied = implied_body_mass(recording, min(c.start_s for c in strides), max(c.end_s for c in strides)) \
+        if strides else None
+    doc["plausibility"] = {
+        "implied_body_mass_kg": implied,
+        "flags": plausibility_flags(
+            stance_percent=(doc.get("spatiotemporal") or {}).get("stance_percent"),
+            grf_peak_n_per_kg={side: g.get("peak_n_per_kg") for side, g in (doc.get("grf") or {}).items()},
+            mass_kg=mass, implied_mass_kg=implied,
+            stance_range=(reference.spatiotemporal or {}).get("stance_percent"), reference_name=reference.name)}
     ctx.check_cancel()
     ctx.track(key)
     ctx.store.put_bytes(key, json.dumps(bands, allow_nan=False).encode())

@@ -46,6 +46,39 @@ def pick_capture(db, subject: Subject, speed_mps: float, trial_id: int | None) -
     return trial
 
 
+MARKS = ("reference", "reference_symmetry", "unsuitable_capture", "capture_suitability", "plausibility")
+
+
+def run_reference(db, subject: Subject, p):
+    """The normative reference a run is read against: the named one without this subject, else the
+    published set of the run's speed class."""
+    from backend.services.references import get_reference, leg_length_m
+    from gse.gait import default_reference
+
+    if getattr(p, "reference", None):
+        return get_reference(db, p.reference, exclude_subject_id=subject.id)
+    return default_reference(p.speed_mps, leg_length_m(subject))
+
+
+def run_marks(metrics: dict, capture_analysis: dict, reference, allow_unsuitable: bool, mass: float | None) -> dict:
+    """What a run's result, page and report say beside its figures: its reference, SI against it, whether
+    the replayed capture failed the suitability rule, and plausibility flags."""
+    from gse.gait import plausibility_flags, reference_symmetry
+
+    suitable = capture_analysis.get("suitable")
+    grf = metrics.get("grf") or {}
+    return {
+        "reference": reference.tag(),
+        "reference_symmetry": reference_symmetry(metrics.get("per_stride") or {}, reference),
+        "unsuitable_capture": bool(suitable is False and allow_unsuitable),
+        "capture_suitability": {"suitable": suitable, **(capture_analysis.get("suitability") or {})},
+        "plausibility": {"flags": plausibility_flags(
+            stance_percent={"prosthetic side": metrics.get("stance_percent")},
+            grf_peak_n_per_kg={"prosthetic side": grf.get("peak_n_per_kg")}, mass_kg=mass,
+            stance_range=(reference.spatiotemporal or {}).get("stance_percent"), reference_name=reference.name)},
+    }
+
+
 def run(ctx: JobContext, p) -> dict:
     from gse.errors import GSEError
     from gse.sim import PelvicTrajectory, ReferenceGait, SimulationCancelled, simulate
@@ -60,6 +93,8 @@ def run(ctx: JobContext, p) -> dict:
         entry = prosthesis_entry(pros)
         capture = pick_capture(db, subject, p.speed_mps, p.trial)
         capture_id, mass = capture.id, subject.mass_kg
+        capture_analysis = dict(capture.analysis or {})
+        norm = run_reference(db, subject, p)
         ctx.progress(0.02, f"reading capture trial {capture.id}")
         recording = load_recording(ctx.store, capture)
     if mass is None:
@@ -84,6 +119,9 @@ def run(ctx: JobContext, p) -> dict:
     except SimulationCancelled:
         raise JobCancelled("cancelled during the simulation") from None
     metrics = run_.metrics
+    metrics.update(run_marks(metrics, capture_analysis, norm, p.allow_unsuitable, mass))
+    if metrics["unsuitable_capture"]:
+        ctx.log(f"trial {capture_id} fails the suitability rule; replayed because allow_unsuitable=true")
     ctx.log(f"simulated {p.duration_s:g} s in {time.perf_counter() - t_sim:.2f} s "
             f"(including inverse kinematics and metrics)")
     ctx.check_cancel()
@@ -97,7 +135,8 @@ def run(ctx: JobContext, p) -> dict:
                         speed_mps=p.speed_mps, prosthesis=pros, controller=p.controller, user_id=ctx.user_id,
                         produced_by_job_id=ctx.job_id, track=ctx.track, notes=f"PTSR replay of trial {capture_id}",
                         extra_meta={"capture_trial_id": capture_id, "seed": p.seed, "duration_s": p.duration_s,
-                                    "summary": summary, "symmetry": metrics.get("symmetry", [])})
+                                    "summary": summary, "symmetry": metrics.get("symmetry", []),
+                                    **{k: metrics[k] for k in MARKS}})
     with session_scope() as db:
         trial_id = draft.insert(db).id
     ctx.log(f"stored simulated trial {trial_id} in {time.perf_counter() - t_store:.2f} s")

@@ -36,6 +36,8 @@ def run(ctx: JobContext, p) -> dict:
             ctx.check_cancel()
             ctx.submit_child("simulate", {"subject": p.subject, "prosthesis": slug, "speed_mps": speed,
                                           "controller": controller, "duration_s": p.duration_s, "seed": p.seed,
+                                          "allow_unsuitable": p.allow_unsuitable,
+                                          **({"reference": p.reference} if p.reference else {}),
                                           **({"leg_length_m": round(leg, 4)} if leg is not None else {})})
         ctx.log(f"submitted {len(grid)} simulate jobs")
         ctx.wait_for_children()
