@@ -20,3 +20,7 @@ from gse.sim._study import study_tables
 
 __all__ = ["JointReference", "PelvicTrajectory", "ReferenceGait", "SIM_ASSUMPTIONS", "SimulationCancelled",
            "SimulationRun", "StepDisturbance", "assumptions", "default_leg_length_m", "joint_reference", "simulate", "study_tables"]
+
+from gse.sim._evaluation import holm, paired_test, stride_curves, study_evaluation  # noqa: E402  (issue 13)
+
+__all__ += ["holm", "paired_test", "stride_curves", "study_evaluation"]

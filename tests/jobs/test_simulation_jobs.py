@@ -86,6 +86,20 @@ def test_a_study_fans_out_and_tabulates(client, users, h1_capture, worker):
     assert red["prosthesis"] == "otto-7e7" and red["speed_mps"] == 1.0
     assert set(red["position_percent"]) == {"x", "y", "z"} and "p_value" in red
     assert len(res["interface_table"]) == 2
+    # the paper's evaluations with paired statistics (issue 13)
+    assert "Wilcoxon" in res["statistics"]["test"] and "Holm" in res["statistics"]["correction"]
+    rows = {r["parameter"]: r for r in res["symmetry_change"]}
+    assert {"hip_angle", "grf_vertical"} <= set(rows)
+    for r in rows.values():
+        assert {"prosthesis", "speed_mps", "parameter", "position_si_percent", "ann_si_percent", "p_value"} <= set(r)
+        assert r["n_strides"] >= 3 and (r["p_value"] is None or 0 <= r["p_value"] <= 1)
+    phases = res["gait_phases"]["runs"]
+    assert len(phases) == 2 and all(20 < p["stance_percent"]["mean"] < 90 for p in phases)
+    assert all(p["swing_initiation_percent"]["n"] >= 3 for p in phases)
+    kin = res["hip_kinematics"]["runs"]
+    assert len(kin) == 2 and all(0 <= k["max_extension_percent"]["mean"] <= 100 for k in kin)
+    assert res["hip_kinematics"]["paper"]["mean_angle_rcm_minus_7e7_deg"] == 21.5
+    assert "unsuitable_capture" not in res
 
 
 @pytest.mark.parametrize("params,field", [

@@ -68,7 +68,7 @@ def run_marks(metrics: dict, capture_analysis: dict, reference, allow_unsuitable
     suitable = capture_analysis.get("suitable")
     grf = metrics.get("grf") or {}
     return {
-        "reference": reference.tag(),
+        "reference": {**reference.tag(), "stance_percent": (reference.spatiotemporal or {}).get("stance_percent")},
         "reference_symmetry": reference_symmetry(metrics.get("per_stride") or {}, reference),
         "unsuitable_capture": bool(suitable is False and allow_unsuitable),
         "capture_suitability": {"suitable": suitable, **(capture_analysis.get("suitability") or {})},

@@ -52,7 +52,10 @@ def run(ctx: JobContext, p) -> dict:
     runs = [{"prosthesis": k["params"]["prosthesis"], "speed_mps": k["params"]["speed_mps"],
              "controller": k["params"]["controller"], "job_id": k["id"], "trial_id": k["result"]["trial_id"]}
             for k in kids]
-    return {"subject": p.subject, "runs": runs, **tables,
+    from workers.study_evaluation import evaluate_study  # Figs. 8–10 with paired statistics (issue 13)
+
+    evaluation = evaluate_study(ctx, metrics)
+    return {"subject": p.subject, "runs": runs, **tables, **evaluation,
             "paper": {"position_reduction_percent_1mps": {"x": 45.2, "y": 37.1, "z": 39.3},
                       "velocity_reduction_percent_1mps": {"x": 38.9, "y": 27.6, "z": 40.5},
                       "position_reduction_percent_mean": {"0.5": 34.9, "1.2": 41.6},
