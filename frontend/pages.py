@@ -416,7 +416,8 @@ def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageV
     return render(request, "trial.html", viewer, trial=t, doc=doc, analysis=t.analysis, pending=pending,
                   figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=producer,
                   prosthetic_side=data.prosthetic_side(t), bypass=panels.bypass_result(db, t),
-                  has_3d=any(s.name in THREE_D_STREAMS for s in t.streams), related=_related(db, t))
+                  has_3d=any(s.name in THREE_D_STREAMS for s in t.streams), related=_related(db, t),
+                  marks=panels.trial_marks(db, t))
 
 
 @router.get("/trials/{trial_id}/report.html")
@@ -588,7 +589,7 @@ def study_context(db, job: Job) -> dict:
             "table": panels.interface_table(runs, "ann"), "table_position": panels.interface_table(runs, "position"),
             "si_rows": panels.si_table(runs, "ann"), "si_rows_position": panels.si_table(runs, "position"),
             "reductions": panels.reductions(runs, job.result), "paper": panels.PAPER_REDUCTION_1MPS,
-            "prosthesis_names": [names.get(x, x) for x in params.get("prostheses") or []],
+            "prosthesis_names": [names.get(x, x) for x in params.get("prostheses") or []], "prosthesis_label": names,
             "controller_names": [data.controller_name(c) for c in params.get("controllers") or []]}
 
 

@@ -333,3 +333,20 @@ def si_table(runs: list[Run], controller: str | None = None) -> dict[str, Any]:
                      "cells": [(by.get(p, {}).get("si_percent_mean"), by.get(p, {}).get("si_percent_sd")) for p in params]})
     return {"columns": [PARAMETER_LABELS.get(p, p) for p in params], "rows": rows,
             "controller": controller_name(sel[0].controller) if sel else ""}
+
+
+def trial_marks(db: Session, trial) -> dict[str, Any]:
+    """What a trial's page and report say beside its figures: the reference it is read against (name and
+    size), whether a simulated run replayed an unsuitable capture, and the plausibility flags."""
+    a = trial.analysis or {}
+    meta = trial.meta or {}
+    reference = data.trial_reference(db, trial)
+    flags = list(((a.get("plausibility") or {}).get("flags")) or ((meta.get("plausibility") or {}).get("flags")) or [])
+    comparison = [dict(r, label=data.QUANTITY_LABELS.get(r["quantity"], r["quantity"]))
+                  for r in (a.get("reference_comparison") or {}).get("curves", [])]
+    return {"reference_label": reference.label(), "reference_id": reference.id,
+            "reference_licence": getattr(reference, "licence", None),
+            "unsuitable_capture": bool(meta.get("unsuitable_capture")),
+            "capture_suitability": meta.get("capture_suitability") or {},
+            "flags": flags, "comparison": comparison,
+            "implied_body_mass_kg": (a.get("plausibility") or {}).get("implied_body_mass_kg")}

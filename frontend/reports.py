@@ -58,7 +58,7 @@ def trial_report_html(db, trial, user) -> str:
     return _env().get_template("report_trial.html").render(
         trial=trial, doc=trial_document(db, trial), analysis=trial.analysis, figures=figs, scene_html=scene,
         scene_error=scene_error, plotly_js=_plotly_js(), summary=(trial.meta or {}).get("summary") or {},
-        prosthetic_side=prosthetic_side(trial), **_stamp(user))
+        prosthetic_side=prosthetic_side(trial), marks=panels.trial_marks(db, trial), **_stamp(user))
 
 
 def study_report_html(db, job, user) -> str:

@@ -70,6 +70,13 @@ def test_allow_unsuitable_replays_it_and_the_run_is_marked(client, users, hd_cap
     assert res["capture_suitability"]["suitable"] is False
     assert res["reference"]["id"].startswith("schwartz2008-")
     assert any(row["parameter"] == "hip_angle" for row in res["reference_symmetry"])
-    page = client.get(f"/trials/{res['trial_id']}", headers=users.h("viewer"))
-    t = client.get(f"/api/v1/trials/{res['trial_id']}", headers=users.h("viewer"))
-    assert t.status_code == 200
+    # the page and the report say so, and name the reference
+    assert client.post("/api/v1/auth/login", json={"email": "viewer@test.lab", "password": "viewer-password"}
+                       ).status_code == 200
+    for url in (f"/trials/{res['trial_id']}", f"/trials/{res['trial_id']}/report.html"):
+        html = client.get(url).text
+        assert 'id="unsuitable-capture"' in html and "allow_unsuitable" in html, url
+        assert "Normative reference: Schwartz et al. 2008" in html and "CC BY-SA 4.0" in html
+    # the capture's own page carries its reference and the comparison with it
+    html = client.get(f"/trials/{trial['id']}").text
+    assert "Normative reference: Schwartz et al. 2008" in html and "within its mean ± 1 SD" in html
