@@ -10,7 +10,10 @@ from backend.db.session import engine_for
 def test_upgrade_creates_every_model_table_and_downgrade_removes_them(lab):
     tables = set(migrate.table_names(lab.database_url))
     assert set(Base.metadata.tables) <= tables
-    assert migrate.current_revision(lab.database_url) == "0001"
+    from alembic.script import ScriptDirectory
+
+    head = ScriptDirectory.from_config(migrate.alembic_config(lab.database_url)).get_current_head()
+    assert migrate.current_revision(lab.database_url) == head
 
     migrate.downgrade(lab.database_url, "base")
     left = set(migrate.table_names(lab.database_url)) - {"alembic_version"}
