@@ -5,7 +5,7 @@
     pages.py      the clinical pages and their Jinja2 templates (templates/), the pages' JavaScript (static/)
     manage.py     looking after the lab: a prosthesis and its simulation parameters, users, your API
                   tokens, the audit log
-    data.py       what the pages show: gait-cycle bands, the able-bodied reference, runs of a study
+    data.py       what the pages show: gait-cycle bands, the named normative reference, runs of a study
     panels.py     which figures and tables a trial, a comparison or a study shows
     figures.py    the Plotly figures
     cache.py      built figures kept while the data they show is unchanged

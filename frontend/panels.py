@@ -348,5 +348,5 @@ def trial_marks(db: Session, trial) -> dict[str, Any]:
             "reference_licence": getattr(reference, "licence", None),
             "unsuitable_capture": bool(meta.get("unsuitable_capture")),
             "capture_suitability": meta.get("capture_suitability") or {},
-            "flags": flags, "comparison": comparison,
+            "flags": flags, "comparison": comparison, "reference_symmetry": list(meta.get("reference_symmetry") or []),
             "implied_body_mass_kg": (a.get("plausibility") or {}).get("implied_body_mass_kg")}
