@@ -458,6 +458,12 @@ def jobs_page(request: Request, db: SessionDep, viewer: PageViewer,
                   kinds=_kinds_for(viewer), all_kinds=sorted(k["kind"] for k in job_service.kinds_document()))
 
 
+def _reference_options(db) -> list[dict]:
+    from backend.services.references import list_references
+
+    return [{"value": r["id"], "label": f"{r['name']} ({r['id']})"} for r in list_references(db)]
+
+
 @router.get("/jobs/new")
 def job_new_page(request: Request, db: SessionDep, viewer: PageViewer, kind: Annotated[str, Query(max_length=32)] = "",
                  prefill: Annotated[str, Query(max_length=4000)] = ""):
@@ -488,6 +494,7 @@ def job_new_page(request: Request, db: SessionDep, viewer: PageViewer, kind: Ann
         "models_impedance": [{"value": m.id, "label": f"model {m.id}: impedance network"}
                              for m in models if m.kind == "impedance"],
         "benchmarks": [{"value": b.id, "label": f"benchmark {b.id}: {b.name}"} for b in db.scalars(select(Benchmark))],
+        "references": _reference_options(db),
         "benchmark_subjects": [{"value": c, "label": c} for c in db.scalars(
             select(Subject.code).where(Subject.id.in_(select(Trial.subject_id).where(Trial.source == "benchmark")))
             .order_by(Subject.code))],

@@ -9,7 +9,7 @@ window.GSEJobForm = (() => {
     subject: "capture_subjects", subjects: "subjects", holdout_subjects: "subjects",
     prosthesis: "hips", prostheses: "hips",
     trial: "captures", model: "models", model_equilibrium: "models", model_impedance: "models",
-    benchmark: "benchmarks",
+    benchmark: "benchmarks", reference: "references",
   };
   // ... and where a kind means other records by the same name
   const KIND_CHOICES = {

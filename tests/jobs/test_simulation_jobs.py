@@ -100,6 +100,14 @@ def test_a_study_fans_out_and_tabulates(client, users, h1_capture, worker):
     assert len(kin) == 2 and all(0 <= k["max_extension_percent"]["mean"] <= 100 for k in kin)
     assert res["hip_kinematics"]["paper"]["mean_angle_rcm_minus_7e7_deg"] == 21.5
     assert "unsuitable_capture" not in res
+    # the study page and its report show them with the stated test
+    assert client.post("/api/v1/auth/login", json={"email": "viewer@test.lab", "password": "viewer-password"}
+                       ).status_code == 200
+    for url in (f"/studies/{done['id']}", f"/studies/{done['id']}/report.html"):
+        html = client.get(url)
+        assert html.status_code == 200, url
+        assert "Wilcoxon signed-rank" in html.text and "Holm" in html.text and "(Fig. 10)" in html.text
+        assert "21.5°" in html.text  # the paper's Fig. 8 figure beside ours
 
 
 @pytest.mark.parametrize("params,field", [
