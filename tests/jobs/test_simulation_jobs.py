@@ -107,7 +107,7 @@ def test_a_study_fans_out_and_tabulates(client, users, h1_capture, worker):
         html = client.get(url)
         assert html.status_code == 200, url
         assert "Wilcoxon signed-rank" in html.text and "Holm" in html.text and "(Fig. 10)" in html.text
-        assert "21.5°" in html.text  # the paper's Fig. 8 figure beside ours
+        assert "55.0 % (RCM HDP)" in html.text and "(Fig. 8)" in html.text  # the paper's figure beside ours
 
 
 @pytest.mark.parametrize("params,field", [
