@@ -416,7 +416,8 @@ def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageV
     return render(request, "trial.html", viewer, trial=t, doc=doc, analysis=t.analysis, pending=pending,
                   figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=producer,
                   prosthetic_side=data.prosthetic_side(t), bypass=panels.bypass_result(db, t),
-                  has_3d=any(s.name in THREE_D_STREAMS for s in t.streams), related=_related(db, t))
+                  has_3d=any(s.name in THREE_D_STREAMS for s in t.streams), related=_related(db, t),
+                  marks=panels.trial_marks(db, t))
 
 
 @router.get("/trials/{trial_id}/report.html")
@@ -457,6 +458,12 @@ def jobs_page(request: Request, db: SessionDep, viewer: PageViewer,
                   kinds=_kinds_for(viewer), all_kinds=sorted(k["kind"] for k in job_service.kinds_document()))
 
 
+def _reference_options(db) -> list[dict]:
+    from backend.services.references import list_references
+
+    return [{"value": r["id"], "label": f"{r['name']} ({r['id']})"} for r in list_references(db)]
+
+
 @router.get("/jobs/new")
 def job_new_page(request: Request, db: SessionDep, viewer: PageViewer, kind: Annotated[str, Query(max_length=32)] = "",
                  prefill: Annotated[str, Query(max_length=4000)] = ""):
@@ -487,6 +494,7 @@ def job_new_page(request: Request, db: SessionDep, viewer: PageViewer, kind: Ann
         "models_impedance": [{"value": m.id, "label": f"model {m.id}: impedance network"}
                              for m in models if m.kind == "impedance"],
         "benchmarks": [{"value": b.id, "label": f"benchmark {b.id}: {b.name}"} for b in db.scalars(select(Benchmark))],
+        "references": _reference_options(db),
         "benchmark_subjects": [{"value": c, "label": c} for c in db.scalars(
             select(Subject.code).where(Subject.id.in_(select(Trial.subject_id).where(Trial.source == "benchmark")))
             .order_by(Subject.code))],
@@ -588,7 +596,7 @@ def study_context(db, job: Job) -> dict:
             "table": panels.interface_table(runs, "ann"), "table_position": panels.interface_table(runs, "position"),
             "si_rows": panels.si_table(runs, "ann"), "si_rows_position": panels.si_table(runs, "position"),
             "reductions": panels.reductions(runs, job.result), "paper": panels.PAPER_REDUCTION_1MPS,
-            "prosthesis_names": [names.get(x, x) for x in params.get("prostheses") or []],
+            "prosthesis_names": [names.get(x, x) for x in params.get("prostheses") or []], "prosthesis_label": names,
             "controller_names": [data.controller_name(c) for c in params.get("controllers") or []]}
 
 

@@ -23,3 +23,7 @@ from gse.sim._study import study_tables
 __all__ = ["JointReference", "PelvicTrajectory", "RIGS", "RIG_PARTS", "ReferenceGait", "RigModel", "SIM_ASSUMPTIONS",
            "SimulationCancelled", "SimulationRun", "StepDisturbance", "assumptions", "default_leg_length_m",
            "joint_reference", "simulate", "static_belt_load", "study_tables"]
+
+from gse.sim._evaluation import holm, paired_test, stride_curves, study_evaluation  # noqa: E402  (issue 13)
+
+__all__ += ["holm", "paired_test", "stride_curves", "study_evaluation"]
