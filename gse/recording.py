@@ -119,6 +119,7 @@ class GaitEvent:
     side: str | None
     heel_strike_s: float | None
     toe_off_s: float | None
+    source: str | None = None  # "plate" | "kinematics" | "file" (INTERFACE.md); None when not said
 
 
 @dataclass

@@ -21,7 +21,9 @@ def _float(raw: bytes, order: str, processor: int) -> float:
     return struct.unpack(order + "f", raw)[0]
 
 
-def check_c3d_layout(raw: bytes, source: str) -> None:
+def check_c3d_layout(raw: bytes, source: str) -> dict:
+    """Raise :class:`GaitDataError` for a file ezc3d must not be given; else ``{"processor",
+    "notes"}`` (what the header and the parameters disagree on, and which was trusted)."""
     if len(raw) < 512:
         raise GaitDataError(f"only {len(raw)} bytes; a C3D file has at least a 512-byte header", source)
     if raw[1] != 0x50:
@@ -34,14 +36,17 @@ def check_c3d_layout(raw: bytes, source: str) -> None:
         raise GaitDataError(f"unknown processor type {processor} in the parameter section (corrupt file?)",
                             source)
     order = _PROCESSORS[processor]
+    notes: list[str] = []
     end = param_start + 512 * n_blocks
     if n_blocks == 0 or end > len(raw):
         raise GaitDataError(f"the parameter section should span {n_blocks} blocks but the file ends first "
                             "(truncated?)", source)
-    _walk_parameters(raw, param_start + 4, end, order, source)
-
     w = struct.unpack(order + "12H", raw[:24])
     n_points, analog_per_frame, first, last, data_start = w[1], w[2], w[3], w[4], w[8]
+    if data_start >= 2 and (data_start - 1) * 512 > end:
+        # several writers state too few parameter blocks; the section runs up to the data
+        end = min(len(raw), (data_start - 1) * 512)
+    _walk_parameters(raw, param_start + 4, end, order, source)
     is_float = _float(raw[12:16], order, processor) < 0
     if last < first:
         raise GaitDataError(f"the header's last frame {last} is before its first frame {first}", source)
@@ -53,8 +58,30 @@ def check_c3d_layout(raw: bytes, source: str) -> None:
         raise GaitDataError("the header points to a data section outside the file (truncated?)", source)
     if per_frame and len(raw) - data_offset < n_frames * per_frame:
         held = (len(raw) - data_offset) // per_frame
-        raise GaitDataError(f"the header states {n_frames} frames but the data section holds only {held} "
-                            "(truncated file)", source)
+        stated = _point_frames(raw, param_start, end, processor)
+        whole = (len(raw) - data_offset) % per_frame == 0
+        if stated is not None and 1 <= stated <= held:
+            notes.append(f"header and parameters disagree: the header states {n_frames} frames, POINT:FRAMES "
+                         f"{stated} (what the data section holds); the parameters are trusted")
+        elif whole and held >= 2:
+            # a writer that stopped after a whole frame and never updated the header (e.g. Optotrak)
+            notes.append(f"the header states {n_frames} frames but the data section holds {held} whole frames "
+                         "and ends exactly after the last one; those frames are read")
+        else:
+            raise GaitDataError(f"the header states {n_frames} frames but the data section holds only {held} "
+                                "(truncated file)", source)
+    return {"processor": processor, "notes": notes}
+
+
+def _point_frames(raw: bytes, param_start: int, end: int, processor: int) -> int | None:
+    from ._c3d_raw import _parameters, _Reader
+
+    try:
+        params = _parameters(_Reader(raw[:end], processor), param_start + 4, end, "")
+        value = params["POINT"]["FRAMES"]["value"]
+        return int(value[0]) if len(value) else None
+    except (KeyError, GaitDataError, IndexError, ValueError, struct.error):
+        return None
 
 
 def _walk_parameters(raw: bytes, pos: int, end: int, order: str, source: str) -> None:

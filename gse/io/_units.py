@@ -12,13 +12,13 @@ from gse.errors import GaitDataError
 
 # quantity -> SI name as recordings spell it
 SI = {"length": "m", "force": "N", "moment": "N·m", "angle": "rad", "voltage": "V", "time": "s",
-      "mass": "kg", "speed": "m/s", "none": "1"}
+      "mass": "kg", "speed": "m/s", "none": "1", "raw": "ADC"}
 
 _FACTORS: dict[str, tuple[str, float]] = {
     "m": ("length", 1.0), "metre": ("length", 1.0), "meter": ("length", 1.0), "metres": ("length", 1.0),
     "meters": ("length", 1.0), "mm": ("length", 1e-3), "cm": ("length", 1e-2),
-    "n": ("force", 1.0), "newton": ("force", 1.0), "newtons": ("force", 1.0), "kn": ("force", 1e3),
-    "nm": ("moment", 1.0), "nmm": ("moment", 1e-3), "knm": ("moment", 1e3),
+    "n": ("force", 1.0), "nt": ("force", 1.0), "newton": ("force", 1.0), "newtons": ("force", 1.0), "kn": ("force", 1e3),
+    "nm": ("moment", 1.0), "ntm": ("moment", 1.0), "nmm": ("moment", 1e-3), "ntmm": ("moment", 1e-3), "knm": ("moment", 1e3),
     "rad": ("angle", 1.0), "radian": ("angle", 1.0), "radians": ("angle", 1.0),
     "deg": ("angle", math.pi / 180.0), "degree": ("angle", math.pi / 180.0),
     "degrees": ("angle", math.pi / 180.0), "°": ("angle", math.pi / 180.0),
@@ -27,6 +27,8 @@ _FACTORS: dict[str, tuple[str, float]] = {
     "s": ("time", 1.0), "sec": ("time", 1.0), "ms": ("time", 1e-3),
     "kg": ("mass", 1.0),
     "m/s": ("speed", 1.0), "mps": ("speed", 1.0),
+    # C3D writers: "mete" (METERS cut to four characters), "d.u." (dimensionless units), raw counts
+    "mete": ("length", 1.0), "du": ("none", 1.0), "adc": ("raw", 1.0), "count": ("raw", 1.0),
     "1": ("none", 1.0), "-": ("none", 1.0), "": ("none", 1.0),
 }
 

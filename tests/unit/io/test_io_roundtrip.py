@@ -140,8 +140,11 @@ def test_c3d_analog_only_and_shifted_start(tmp_path):
     gio.write_c3d(r, tmp_path / "analog.c3d")
     back = gio.read_c3d(tmp_path / "analog.c3d")
     assert "markers" not in back.streams
-    assert_stream_equal(r.stream("grf_left"), back.stream("grf_left"), rtol=1e-6, atol=1e-4)
-    assert back.stream("emg").t0_s == pytest.approx(0.25)
+    # INTERFACE.md: times are seconds from the file's first sample; the capture clock's start is kept
+    assert back.stream("emg").t0_s == 0.0 and back.meta["capture_start_s"] == pytest.approx(0.25)
+    shifted = r.stream("grf_left")
+    shifted = Stream(shifted.name, shifted.data, shifted.channels, shifted.rate_hz, shifted.units, shifted.frame)
+    assert_stream_equal(shifted, back.stream("grf_left"), rtol=1e-6, atol=1e-4)
 
 
 def test_read_dispatches_on_content_not_name(rec, tmp_path):
