@@ -8,7 +8,7 @@ import numpy as np
 
 from gse.errors import NoGaitError
 from gse.gait._cycles import QUANTITIES, CycleBand, GaitCycle, _band, gait_cycles, quantity_signal
-from gse.gait._events import DEFAULT_THRESHOLD_N, detect_events, marker_label
+from gse.gait._events import DEFAULT_THRESHOLD_N, detect_events, is_lab_capture, lab_events, marker_label
 from gse.gait._kinematics import marker_joint_angles
 from gse.gait._symmetry import DEFAULT_SUMMARY, SymmetryResult, cycle_symmetry, segment_summary
 from gse.recording import SIDES, GaitEvent, Recording
@@ -37,6 +37,9 @@ class GaitAnalysis:
     suitability: dict
     mean_si_percent: float | None
     notes: list[str] = field(default_factory=list)
+    no_cycle_reason: str | None = None  # set when the recording holds no complete gait cycle
+    plate_contacts: list[dict] = field(default_factory=list)
+    file_event_offsets: list[dict] = field(default_factory=list)
 
     def band(self, quantity: str, side: str) -> CycleBand | None:
         return self.cycles.get(quantity, {}).get(side)
@@ -48,8 +51,8 @@ class GaitAnalysis:
     def to_dict(self) -> dict:
         """The INTERFACE.md ``/trials/{id}/analysis`` document (plain JSON types, null for NaN)."""
         return {
-            "events": [{"side": e.side, "heel_strike_s": _round(e.heel_strike_s), "toe_off_s": _round(e.toe_off_s)}
-                       for e in self.events],
+            "events": [{"side": e.side, "heel_strike_s": _round(e.heel_strike_s), "toe_off_s": _round(e.toe_off_s),
+                        "source": e.source} for e in self.events],
             "cycles": {side: len(self.gait_cycles.get(side, [])) for side in ("left", "right")},
             "spatiotemporal": self.spatiotemporal,
             "grf": self.grf,
@@ -60,22 +63,40 @@ class GaitAnalysis:
             "suitable": self.suitable,
             "suitability": self.suitability,
             "notes": list(self.notes),
+            "no_cycle_reason": self.no_cycle_reason,
+            "plate_contacts": list(self.plate_contacts),
+            "file_event_offsets": list(self.file_event_offsets),
         }
 
 
 def analyze(recording: Recording, subject_mass_kg: float | None = None, *,
             threshold_n: float = DEFAULT_THRESHOLD_N) -> GaitAnalysis:
-    """Analyse one recording; :class:`~gse.errors.NoGaitError` when it holds no complete cycle."""
+    """Analyse one recording. A recording without a complete gait cycle (a static trial, jumps, one
+    stance per foot, no force and no events) gives an analysis with zero cycles and
+    ``no_cycle_reason`` saying why, not an error."""
     mass = subject_mass_kg if subject_mass_kg is not None else recording.meta.get("subject_mass_kg")
     mass = float(mass) if mass else None
-    events = detect_events(recording, threshold_n=threshold_n)
+    notes: list[str] = []
+    contacts, offsets = [], []
+    try:
+        if is_lab_capture(recording):
+            found = lab_events(recording, threshold_n=threshold_n)
+            events, contacts, offsets = found.events, found.plate_contacts, found.file_event_offsets
+            notes += found.notes
+        else:
+            events = detect_events(recording, threshold_n=threshold_n)
+    except NoGaitError as exc:
+        return _no_cycles([], f"no gait cycle: {exc}", notes, contacts, offsets)
     cycles = gait_cycles(events)
     if not any(cycles.values()):
         counts = {s: sum(1 for e in events if e.side == s) for s in SIDES}
-        raise NoGaitError(
+        return _no_cycles(events, (
             f"no complete gait cycle: found {len(events)} stances (right {counts['right']}, "
             f"left {counts['left']}, unassigned {len(events) - counts['right'] - counts['left']}); "
-            "a cycle needs two consecutive heel strikes of the same foot")
+            "a cycle needs two consecutive heel strikes of the same foot"), notes, contacts, offsets)
+    together = _feet_together([e for e in events if e.source == "plate"])
+    if together:
+        return _no_cycles(events, f"no gait cycle: {together}", notes, contacts, offsets)
     notes: list[str] = []
     if not recording.has("joint_angles"):
         derived = marker_joint_angles(recording)
@@ -114,7 +135,27 @@ def analyze(recording: Recording, subject_mass_kg: float | None = None, *,
     mean_si = float(np.mean(finite)) if finite else None
     return GaitAnalysis(events, cycles, bands, _spatiotemporal(recording, events, cycles),
                         _grf_summary(bands.get("grf_vertical", {}), cycles, mass), symmetry,
-                        phase_symmetry, suitable, suitability, mean_si, notes)
+                        phase_symmetry, suitable, suitability, mean_si, notes,
+                        plate_contacts=contacts, file_event_offsets=offsets)
+
+
+def _no_cycles(events, reason: str, notes, contacts, offsets) -> GaitAnalysis:
+    return GaitAnalysis(events, {"right": [], "left": []}, {}, {}, {}, [], [], None,
+                        {"reason": reason}, None, notes + [reason], no_cycle_reason=reason,
+                        plate_contacts=contacts, file_event_offsets=offsets)
+
+
+def _feet_together(events: list[GaitEvent]) -> str | None:
+    """Walking never lands both feet at once; jumping does. Returns the reason when most do."""
+    right = [e.heel_strike_s for e in events if e.side == "right" and e.heel_strike_s is not None]
+    left = [e.heel_strike_s for e in events if e.side == "left" and e.heel_strike_s is not None]
+    if len(right) < 2 or len(left) < 2:
+        return None
+    close = sum(1 for t in right if min(abs(t - u) for u in left) < 0.08)
+    if close >= 0.5 * len(right):
+        return (f"{close} of {len(right)} right heel strikes land within 80 ms of a left one: both feet strike "
+                "together (jumping or hopping), not walking")
+    return None
 
 
 def _suitability(symmetry: list[SymmetryResult]) -> tuple[bool | None, dict]:

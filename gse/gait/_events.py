@@ -54,18 +54,23 @@ def detect_events(recording: Recording, threshold_n: float = DEFAULT_THRESHOLD_N
     """One :class:`GaitEvent` per stance, sorted by time (seconds from the file's first sample).
 
     ``source``: ``"file"`` uses ``recording.events`` (e.g. the benchmark's gc files), ``"grf"``
-    detects from vertical force, ``"auto"`` prefers the file's events when it has any.
+    detects from vertical force, ``"auto"`` prefers the file's events when it has any, except for a
+    lab capture (a C3D with plates or an EVENT section), where :func:`lab_events` decides: the plates
+    first, then kinematics, then the file's own events.
     """
     if source not in ("auto", "file", "grf"):
         raise GaitDataError(f"event source must be 'auto', 'file' or 'grf', got {source!r}")
+    if source == "auto" and is_lab_capture(recording):
+        return lab_events(recording, threshold_n, min_stance_s, min_swing_s).events
     if source in ("auto", "file") and recording.events:
-        return sorted((GaitEvent(e.side, e.heel_strike_s, e.toe_off_s) for e in recording.events),
+        return sorted((GaitEvent(e.side, e.heel_strike_s, e.toe_off_s, e.source or "file")
+                       for e in recording.events),
                       key=_event_time)
     if source == "file":
         raise NoGaitError("the recording carries no gait events of its own")
     if not (threshold_n > 0 and min_stance_s >= 0 and min_swing_s >= 0):
         raise GaitDataError("threshold_n must be positive and the minimum durations non-negative")
-    return [GaitEvent(c.side, c.heel_strike_s, c.toe_off_s)
+    return [GaitEvent(c.side, c.heel_strike_s, c.toe_off_s, "plate")
             for c in _contacts(recording, threshold_n, min_stance_s, min_swing_s)]
 
 
@@ -274,13 +279,263 @@ def marker_label(recording: Recording, side: str, part: str) -> str | None:
 
 
 def _foot_marker(recording: Recording, side: str) -> np.ndarray | None:
-    """A foot's reference point in the ground plane: mid heel–toe, or the heel alone."""
+    """A foot's reference point in the ground plane: mid heel–toe, or the heel alone; without either,
+    the mean of the side's lowest markers (labels such as ``RFT1``, ``r met``, ``RD``)."""
     heel = marker_label(recording, side, "heel")
     if heel is None:
-        return None
+        return _lowest_markers(recording, side)
     p = recording.marker(heel)
     toe = marker_label(recording, side, "toe")
     if toe is not None:
         q = recording.marker(toe)
         p = np.where(np.isfinite(q), 0.5 * (p + q), p)
     return p
+
+
+# --- real lab files: plates as the truth, kinematics off the plates, the file's own events last ---
+
+KINEMATIC_MATCH_S = 0.25  # a kinematic event this close to a plate event of the same foot is the same one
+
+
+@dataclass
+class LabEvents:
+    """Events of a lab capture with their provenance, and what was reported rather than used."""
+
+    events: list[GaitEvent]
+    plate_contacts: list[dict]  # one per contact found on a plate: plate, side, times, used / why not
+    notes: list[str]
+    file_event_offsets: list[dict]  # each file event against the nearest detected event of its kind/side
+
+
+def is_lab_capture(recording: Recording) -> bool:
+    """A recording read from a lab's C3D file (its reader says how it mapped the lab frame)."""
+    return "lab_frame" in recording.meta
+
+
+def lab_events(recording: Recording, threshold_n: float = DEFAULT_THRESHOLD_N,
+               min_stance_s: float = DEFAULT_MIN_STANCE_S, min_swing_s: float = DEFAULT_MIN_SWING_S) -> LabEvents:
+    """Plate contacts (strike and toe-off at the ``threshold_n`` crossings) where a foot is on a plate;
+    Zeni et al. (2008) marker events for the strides off the plates; the file's events where neither
+    can be had. Plates touched by two feet or cut off by the trial's edge are reported, not used."""
+    notes: list[str] = []
+    reported: list[dict] = []
+    marks: list[tuple[str, str, float, str]] = []  # side, strike|off, time, source
+    plates = _plates(recording)
+    corners = {p.get("stream"): p.get("corners_m") for p in recording.meta.get("force_plates", [])}
+    feet = {side: _foot_marker(recording, side) for side in SIDES}
+    have_feet = all(v is not None for v in feet.values())
+    for plate in plates:
+        for c in _plate_contacts(plate, threshold_n, min_stance_s, min_swing_s):
+            row = {"plate": plate.name, "side": plate.side, "heel_strike_s": _r(c.heel_strike_s),
+                   "toe_off_s": _r(c.toe_off_s), "peak_n": _r(float(np.nanmax(plate.fz[c.i_on:c.i_off + 1]))),
+                   "used": False, "reason": None}
+            reported.append(row)
+            if c.heel_strike_s is None or c.toe_off_s is None:
+                row["reason"] = "cut off by the start or end of the trial"
+                continue
+            side = plate.side
+            if side is None and have_feet:
+                side, why = _contact_side(recording, feet, c, corners.get(plate.name))
+                if side is None:
+                    row["reason"] = why
+                    continue
+            if side is None:
+                row["reason"] = "no foot markers to tell which foot is on the plate"
+                continue
+            row.update(side=side, used=True)
+            marks += [(side, "strike", c.heel_strike_s, "plate"), (side, "off", c.toe_off_s, "plate")]
+    for row in reported:
+        if not row["used"]:
+            notes.append(f"{row['plate']} contact {row['heel_strike_s']}–{row['toe_off_s']} s not used: "
+                         f"{row['reason']}")
+
+    plate_marks = list(marks)
+    kin, why_not = zeni_events(recording)
+    if kin:
+        added = 0
+        for side, kind, t in kin:
+            if any(m[0] == side and m[1] == kind and abs(m[2] - t) < KINEMATIC_MATCH_S for m in plate_marks):
+                continue
+            if any(_inside_stance(plate_marks, side, t)):
+                continue
+            marks.append((side, kind, t, "kinematics"))
+            added += 1
+        if added:
+            notes.append(f"{added} events off the plates from foot markers (Zeni et al. 2008: heel strike at the "
+                         "heel's most forward position relative to the pelvis, toe off at the toe's most backward)")
+    elif why_not:
+        notes.append(f"no kinematic events: {why_not}")
+    if not marks:
+        fe = [e for e in recording.meta.get("file_events", []) if e.get("side") in SIDES and e.get("kind")]
+        if fe:
+            marks = [(e["side"], e["kind"], float(e["time_s"]), "file") for e in fe]
+            notes.append("events from the file's EVENT section (no plate contact and no foot markers to detect them)")
+        elif recording.events:
+            return LabEvents(sorted(recording.events, key=_event_time), reported, notes, [])
+    events = _pair(marks)
+    return LabEvents(events, reported, notes, _file_offsets(recording, marks))
+
+
+def _r(v):
+    return None if v is None else round(float(v), 4)
+
+
+def _inside_stance(marks, side, t):
+    strikes = sorted(m[2] for m in marks if m[0] == side and m[1] == "strike")
+    offs = sorted(m[2] for m in marks if m[0] == side and m[1] == "off")
+    for s in strikes:
+        later = [o for o in offs if o > s]
+        if later and s - 0.05 < t < later[0] + 0.05:
+            yield True
+
+
+def _pair(marks: list[tuple[str, str, float, str]]) -> list[GaitEvent]:
+    out = []
+    for side in SIDES:
+        open_strike = None
+        for _, kind, t, src in sorted((m for m in marks if m[0] == side), key=lambda m: m[2]):
+            if kind == "strike":
+                if open_strike is not None:
+                    out.append(GaitEvent(side, open_strike[0], None, open_strike[1]))
+                open_strike = (t, src)
+            else:
+                if open_strike is None:
+                    out.append(GaitEvent(side, None, t, src))
+                else:
+                    out.append(GaitEvent(side, open_strike[0], t, open_strike[1]))
+                open_strike = None
+        if open_strike is not None:
+            out.append(GaitEvent(side, open_strike[0], None, open_strike[1]))
+    return sorted(out, key=_event_time)
+
+
+def _file_offsets(recording: Recording, marks) -> list[dict]:
+    out = []
+    for e in recording.meta.get("file_events", []):
+        same = [m for m in marks if m[0] == e.get("side") and m[1] == e.get("kind") and m[3] != "file"]
+        if not same:
+            continue
+        m = min(same, key=lambda m: abs(m[2] - e["time_s"]))
+        if abs(m[2] - e["time_s"]) > 0.3:  # nothing detected there (e.g. a stance off the plates)
+            continue
+        out.append({"label": e["label"], "side": e["side"], "time_s": e["time_s"], "detected_s": _r(m[2]),
+                    "detected_source": m[3], "offset_ms": round((e["time_s"] - m[2]) * 1e3, 1)})
+    return out
+
+
+def _contact_side(recording: Recording, feet: dict, c: _Contact, corners) -> tuple[str | None, str | None]:
+    """The foot on a plate during a contact: the one whose markers lie over it (or nearest the COP)."""
+    markers = recording.stream("markers")
+    i0 = c.i_on + (c.i_off - c.i_on) // 4
+    i1 = c.i_off - (c.i_off - c.i_on) // 4 + 1
+    t = c.plate.time[i0:i1]
+    inside, dist = {}, {}
+    poly = np.asarray(corners, dtype=float)[:, :2] if corners is not None else None
+    for side, foot in feet.items():
+        fx = np.interp(t, markers.time, foot[:, 0], left=np.nan, right=np.nan)
+        fy = np.interp(t, markers.time, foot[:, 1], left=np.nan, right=np.nan)
+        speed = np.interp(t, markers.time, np.hypot(*np.gradient(foot[:, :2], axis=0).T) * markers.rate_hz,
+                          left=np.nan, right=np.nan)
+        ok = np.isfinite(fx) & np.isfinite(fy)
+        if poly is not None and ok.any():
+            # on the plate: over it and standing still (a swinging foot passes over at metres per second)
+            on = _in_polygon(np.column_stack([fx[ok], fy[ok]]), poly, 0.03) & (np.nan_to_num(speed[ok], nan=9.0) < 0.6)
+            inside[side] = float(np.mean(on))
+        if c.plate.cop is not None and ok.any():
+            p = c.plate.cop[i0:i1]
+            dist[side] = float(np.nanmean(np.hypot(p[ok, 0] - fx[ok], p[ok, 1] - fy[ok])))
+    if inside and min(inside.get("right", 0), inside.get("left", 0)) > 0.3:
+        return None, "both feet on the plate"
+    if inside and max(inside.values()) > 0.5:
+        return max(inside, key=inside.get), None
+    if dist:
+        side = min(dist, key=dist.get)
+        if dist[side] < 0.3:
+            return side, None
+        return None, f"no foot within 0.3 m of the centre of pressure (nearest {dist[side]:.2f} m)"
+    return None, "no foot marker over the plate during the contact"
+
+
+def _in_polygon(xy: np.ndarray, poly: np.ndarray, margin: float) -> np.ndarray:
+    """Points (n, 2) inside a convex quadrilateral grown by ``margin`` metres."""
+    centre = poly.mean(axis=0)
+    grown = centre + (poly - centre) * (1.0 + margin / max(1e-6, float(np.min(np.linalg.norm(poly - centre, axis=1)))))
+    inside = np.ones(len(xy), dtype=bool)
+    sign = None
+    for k in range(len(grown)):
+        a, b = grown[k], grown[(k + 1) % len(grown)]
+        cross = (b[0] - a[0]) * (xy[:, 1] - a[1]) - (b[1] - a[1]) * (xy[:, 0] - a[0])
+        s = np.sign((b[0] - a[0]) * (centre[1] - a[1]) - (b[1] - a[1]) * (centre[0] - a[0]))
+        sign = s if sign is None else sign
+        inside &= cross * s >= 0
+    return inside
+
+
+def zeni_events(recording: Recording, min_travel_m: float = 1.0) -> tuple[list[tuple[str, str, float]], str | None]:
+    """Heel strikes and toe offs from markers (Zeni, Richards & Higginson 2008, Gait Posture 27:710).
+
+    Heel strike: a local maximum of the heel's forward position relative to the pelvis; toe off: a
+    local minimum of the toe's. Only for a trial that walks (the pelvis travels ``min_travel_m``)."""
+    from scipy.signal import find_peaks
+
+    if not recording.has("markers"):
+        return [], "no markers"
+    m = recording.stream("markers")
+    if recording.has("pelvis_position"):
+        pelvis = recording.stream("pelvis_position").columns(["x", "y", "z"])
+    else:  # no pelvis markers: the centroid of all markers moves with the trunk
+        with np.errstate(all="ignore"):
+            pelvis = np.nanmean(m.data.reshape(m.n_samples, -1, 3), axis=1)
+    ok = np.flatnonzero(np.isfinite(pelvis[:, 0]))
+    if ok.size < 2:
+        return [], "pelvis not seen"
+    travel = pelvis[ok[-1], 0] - pelvis[ok[0], 0]
+    if travel < min_travel_m:
+        return [], f"the pelvis moves {travel:.2f} m forward (under {min_travel_m:g} m: not an overground walk)"
+    out = []
+    rate = m.rate_hz
+    for side in SIDES:
+        heel = marker_label(recording, side, "heel")
+        toe = marker_label(recording, side, "toe") or heel
+        if heel is None:
+            return [], f"no {side} heel marker"
+        for label, kind, sign in ((heel, "strike", 1.0), (toe, "off", -1.0)):
+            x = sign * (recording.marker(label)[:, 0] - pelvis[:, 0])
+            finite = np.isfinite(x)
+            if finite.sum() < 10:
+                continue
+            xi = np.interp(np.arange(x.size), np.flatnonzero(finite), x[finite])
+            peaks, _ = find_peaks(xi, distance=max(1, int(0.5 * rate)), prominence=0.1)
+            for i in peaks:
+                if 0 < i < x.size - 1 and finite[i]:
+                    # parabolic refinement of the extremum between samples
+                    a, b, cc = xi[i - 1], xi[i], xi[i + 1]
+                    den = a - 2 * b + cc
+                    d = 0.5 * (a - cc) / den if den != 0 else 0.0
+                    out.append((side, kind, float(m.t0_s + (i + max(-0.5, min(0.5, d))) / rate)))
+    return out, None
+
+
+def _lowest_markers(recording: Recording, side: str) -> np.ndarray | None:
+    """Mean of the (up to three) markers of one side that stay lowest, when they stay below 0.15 m."""
+    if not recording.has("markers"):
+        return None
+    picked = []
+    for label in recording.marker_labels():
+        norm = label.lower().strip()
+        tokens = (side, side[0])
+        if not any(norm.startswith(t) and (len(norm) > len(t)) for t in tokens):
+            continue
+        if norm.startswith(side[0]) and not norm.startswith(side) and norm[1:2].isalpha() and \
+                norm[:1] + norm[1:] in ("rasi", "lasi"):
+            continue
+        xyz = recording.marker(label)
+        with np.errstate(all="ignore"):
+            h = float(np.nanmedian(xyz[:, 2]))
+        if np.isfinite(h) and h < 0.15:
+            picked.append((h, xyz))
+    if not picked:
+        return None
+    picked.sort(key=lambda p: p[0])
+    with np.errstate(all="ignore"):
+        return np.nanmean(np.stack([p[1] for p in picked[:3]]), axis=0)

@@ -6,7 +6,6 @@ import warnings
 import numpy as np
 import pytest
 
-from gse.errors import NoGaitError
 from gse.gait import PERCENT, analyze, cycle_band, detect_events, gait_cycles, si_undefined_reason, symmetry_index
 from gse.recording import Recording, Stream
 
@@ -86,7 +85,8 @@ def test_analysis_document_by_hand():
     doc = json.loads(json.dumps(result.to_dict(), allow_nan=False))
     # INTERFACE.md /trials/{id}/analysis
     assert {"events", "cycles", "spatiotemporal", "symmetry", "suitable", "suitability"} <= set(doc)
-    assert set(doc["events"][0]) == {"side", "heel_strike_s", "toe_off_s"}
+    assert set(doc["events"][0]) == {"side", "heel_strike_s", "toe_off_s", "source"}
+    assert doc["events"][0]["source"] == "plate"
     assert {"cadence_steps_per_min", "stride_time_s", "stance_percent"} <= set(doc["spatiotemporal"])
     assert all({"parameter", "summary", "si_percent_mean", "si_percent_sd", "n_cycles"} <= set(s)
                for s in doc["symmetry"])
@@ -127,5 +127,6 @@ def test_sides_half_a_cycle_apart_pair_cycle_by_cycle():
 
 def test_one_stance_per_foot_is_no_gait():
     rec = walking(n_strides=1)
-    with pytest.raises(NoGaitError, match="no complete gait cycle"):
-        analyze(rec)
+    doc = analyze(rec).to_dict()  # issue 11: zero cycles with the reason, not a failure
+    assert doc["cycles"] == {"left": 0, "right": 0}
+    assert doc["no_cycle_reason"].startswith("no complete gait cycle")
