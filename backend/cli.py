@@ -740,6 +740,28 @@ def import_camargo_cmd(path: Annotated[Path, typer.Argument(help="benchmark root
         raise typer.Exit(code)
 
 
+@app.command("check")
+def check_cmd(paths: Annotated[list[Path], typer.Argument(help="files or folders of captures")],
+              as_json: Annotated[bool, typer.Option("--json", help="one JSON document per file, as a list")] = False):
+    """Without a server: read each file as an upload would and say what the lab will make of it
+    (format, duration, rates, markers, plates loaded, events, axis mapping, gait cycles per side), or
+    why it would be refused. Exit 0 when every file reads, 1 otherwise."""
+    from gse.io._check import check_file, files_to_check, verdict_line
+
+    files = files_to_check(paths)
+    if not files:
+        _fail("no gait files found in " + ", ".join(str(p) for p in paths), EXIT_USAGE)
+    verdicts = []
+    for f in files:
+        v = check_file(f)
+        verdicts.append(v)
+        if not as_json:
+            out.print(verdict_line(v), highlight=False, markup=False, soft_wrap=True)
+    if as_json:
+        print(json.dumps(verdicts, indent=1, default=str))
+    raise typer.Exit(EXIT_OK if all(v["ok"] for v in verdicts) else EXIT_FAILED)
+
+
 def main() -> None:
     app()
 

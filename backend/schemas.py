@@ -144,6 +144,8 @@ class TrialOut(BaseModel):
     produced_by_job_id: int | None = None
     benchmark_id: int | None = None
     meta: dict[str, Any] = {}
+    lab_frame: dict[str, Any] | None = None
+    file_events: list[dict[str, Any]] = []
     created_at: dt.datetime
 
 

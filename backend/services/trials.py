@@ -223,5 +223,9 @@ def trial_document(db: Session, trial: Trial) -> dict[str, Any]:
         "produced_by_job_id": trial.produced_by_job_id,
         "benchmark_id": trial.benchmark_id,
         "meta": {k: v for k, v in (trial.meta or {}).items() if k != "events"},
+        # INTERFACE.md (real files): how the file's axes became the lab's, and the file's own events
+        "lab_frame": (trial.meta or {}).get("lab_frame"),
+        "file_events": [{"label": e.get("label"), "side": e.get("side"), "time_s": e.get("time_s")}
+                        for e in (trial.meta or {}).get("file_events") or []],
         "created_at": trial.created_at,
     }

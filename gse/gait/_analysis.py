@@ -140,6 +140,15 @@ def analyze(recording: Recording, subject_mass_kg: float | None = None, *,
 
 
 def _no_cycles(events, reason: str, notes, contacts, offsets) -> GaitAnalysis:
+    unused = {}
+    for c in contacts:
+        if not c.get("used"):
+            unused[c.get("reason")] = unused.get(c.get("reason"), 0) + 1
+    if unused:
+        reason += "; plate contacts not used: " + ", ".join(f"{n} {why}" for why, n in unused.items())
+    kin = next((n for n in notes if n.startswith("no kinematic events: ")), None)
+    if kin:
+        reason += "; " + kin
     return GaitAnalysis(events, {"right": [], "left": []}, {}, {}, {}, [], [], None,
                         {"reason": reason}, None, notes + [reason], no_cycle_reason=reason,
                         plate_contacts=contacts, file_event_offsets=offsets)
