@@ -18,13 +18,14 @@ from gse.io._opensim import orientation_angles
 from gse.io._validate import MAX_GAP_S, fill_gaps
 from gse.recording import Recording, Stream
 
-# Spellings, lower case with punctuation removed, that labs use for each landmark.
+# Spellings, lower case with punctuation and spaces removed (and a vendor prefix such as ``Matt:``
+# dropped by the reader), that labs use for each landmark. docs/formats.md lists this table.
 ALIASES: dict[str, tuple[str, ...]] = {
-    "RASI": ("rasi", "rasis", "rightasis", "asisr", "rightasi"),
-    "LASI": ("lasi", "lasis", "leftasis", "asisl", "leftasi"),
-    "RPSI": ("rpsi", "rpsis", "rightpsis", "psisr", "rightpsi"),
-    "LPSI": ("lpsi", "lpsis", "leftpsis", "psisl", "leftpsi"),
-    "SACR": ("sacr", "sacrum", "sacral", "s2", "vsacral", "vsacrum", "midpsis"),
+    "RASI": ("rasi", "rasis", "rightasis", "asisr", "rightasi", "rias", "riasis", "rantsupiliacspine"),
+    "LASI": ("lasi", "lasis", "leftasis", "asisl", "leftasi", "lias", "liasis", "lantsupiliacspine"),
+    "RPSI": ("rpsi", "rpsis", "rightpsis", "psisr", "rightpsi", "rips", "ripsis", "rpostsupiliacspine"),
+    "LPSI": ("lpsi", "lpsis", "leftpsis", "psisl", "leftpsi", "lips", "lipsis", "lpostsupiliacspine"),
+    "SACR": ("sacr", "sacrum", "sacral", "s2", "vsacral", "vsacrum", "midpsis", "vsac", "sac"),
 }
 
 

@@ -14,6 +14,8 @@ Edge times are interpolated linearly between the two samples that bracket the th
 
 from __future__ import annotations
 
+import warnings
+
 import re
 from dataclasses import dataclass
 
@@ -485,7 +487,9 @@ def zeni_events(recording: Recording, min_travel_m: float = 1.0) -> tuple[list[t
         pelvis = recording.stream("pelvis_position").columns(["x", "y", "z"])
     else:  # no pelvis markers: the centroid of all markers moves with the trunk
         with np.errstate(all="ignore"):
-            pelvis = np.nanmean(m.data.reshape(m.n_samples, -1, 3), axis=1)
+            with warnings.catch_warnings():  # frames where no marker is seen give NaN, quietly
+                warnings.simplefilter("ignore", RuntimeWarning)
+                pelvis = np.nanmean(m.data.reshape(m.n_samples, -1, 3), axis=1)
     ok = np.flatnonzero(np.isfinite(pelvis[:, 0]))
     if ok.size < 2:
         return [], "pelvis not seen"
@@ -538,4 +542,6 @@ def _lowest_markers(recording: Recording, side: str) -> np.ndarray | None:
         return None
     picked.sort(key=lambda p: p[0])
     with np.errstate(all="ignore"):
-        return np.nanmean(np.stack([p[1] for p in picked[:3]]), axis=0)
+        with warnings.catch_warnings():  # frames where no marker is seen give NaN, quietly
+            warnings.simplefilter("ignore", RuntimeWarning)
+            return np.nanmean(np.stack([p[1] for p in picked[:3]]), axis=0)

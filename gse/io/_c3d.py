@@ -99,6 +99,9 @@ def _load(path, raw: bytes, layout: dict, source: str, notes: list[str]):
             notes.append("ANALOG:OFFSET is stored as floats, which ezc3d refuses; read by GSE Lab's own C3D "
                          "parser (gse/io/_c3d_raw.py)")
             return parse(raw, source)
+        if "format is not standard" in str(exc):
+            raise GaitDataError("the parameter section is corrupt: its records do not follow the C3D layout "
+                                "(ezc3d: \"the format is not standard\")", source) from None
         raise GaitDataError(f"ezc3d cannot parse the file ({exc})", source) from None
     if processor == 85:
         notes.append(f"{PROCESSORS[85]} processor: VAX floating point converted")
@@ -291,8 +294,7 @@ def _baseline(ch: np.ndarray, fz: np.ndarray, rate: float) -> tuple[np.ndarray |
     if not quiet.any():
         return None, 0
     level = mean[quiet][np.argmin(np.abs(mean[quiet]))]
-    spread = float(np.nanmax(np.abs(fz - level)))
-    if not (abs(level) < 50.0 or abs(level) < 0.5 * spread):
+    if abs(level) >= 50.0:  # the quietest low stretch carries weight (standing, jumps): not an unloaded plate
         return None, 0
     sel = quiet & (np.abs(mean - level) < 10.0)
     rows = np.flatnonzero(np.repeat(sel, w))
@@ -356,6 +358,7 @@ def _force_platforms(c, analogs, units, rate, source, notes, used) -> list[dict]
                 moment_si = length
         fz_raw = (ch @ calm.T)[:, 2] if kind == 4 else (ch[:, 4:8].sum(axis=1) if kind == 3 else ch[:, 2])
         zero, n_zero = _baseline(ch, fz_raw * force_si, rate)
+        shift = 0.0
         if zero is not None:
             ch = ch - zero
             shift = float(((zero @ calm.T)[2] if kind == 4 else (zero[4:8].sum() if kind == 3 else zero[2])) * force_si)
@@ -398,7 +401,8 @@ def _force_platforms(c, analogs, units, rate, source, notes, used) -> list[dict]
         side = sides[k] if k < len(sides) and sides[k] in SIDES else None
         plates.append({"index": k + 1, "type": kind, "side": side, "corners": corner_m, "centre": centre,
                        "normal": Rp[:, 2], "force": f @ Rp.T, "cop": cop_raw @ Rp.T + centre,
-                       "free": tz_raw @ Rp.T, "channels": [int(i) + 1 for i in idx]})
+                       "free": tz_raw @ Rp.T, "channels": [int(i) + 1 for i in idx], "zero_n": shift,
+                       "zero_samples": n_zero})
     return plates
 
 
@@ -414,7 +418,9 @@ def _plate_streams(c, plates, R, rate, source, notes, meta) -> list[Stream]:
         described.append({"stream": f"grf_{key}", "plate": p["index"], "type": p["type"], "side": p["side"],
                           "corners_m": (p["corners"].T @ R.T).round(6).tolist(),
                           "analog_channels": p["channels"], "peak_vertical_n": round(peak, 2),
-                          "loaded": bool(peak >= UNLOADED_N)})
+                          "loaded": bool(peak >= UNLOADED_N),
+                          # the plate's own vertical output (local z, N) at rest, removed before use
+                          "zero_n": round(float(p["zero_n"]), 4), "zero_samples": p["zero_samples"]})
         for s in reaction_streams(key, force, cop, free, rate, 0.0, source, notes):
             streams.append(fill_gaps(s, source, notes))
     # a plate nobody stepped on holds noise only; the kN/scale check is for plates that carry a load

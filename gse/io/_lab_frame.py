@@ -15,6 +15,8 @@ number is carried over exactly. ``lab = R @ file`` with lab x forward, y left, z
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 
 _AXES = ("x", "y", "z")
@@ -55,7 +57,9 @@ def lab_frame_of(c, xyz: np.ndarray | None, names: list[str], plates: list[dict]
     centroid = None
     if xyz is not None and xyz.size:
         with np.errstate(all="ignore"):
-            centroid = np.nanmean(xyz, axis=1)  # (frames, 3)
+            with warnings.catch_warnings():  # frames where no marker is seen give NaN, quietly
+                warnings.simplefilter("ignore", RuntimeWarning)
+                centroid = np.nanmean(xyz, axis=1)  # (frames, 3)
 
     # --- vertical --------------------------------------------------------------------------
     up, how = None, None

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import warnings
+
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -213,7 +215,9 @@ def _face_forward(rec: Recording) -> None:
         return
     xyz = rec.stream("markers").data.reshape(rec.stream("markers").n_samples, -1, 3)
     with np.errstate(all="ignore"):
-        centroid = np.nanmean(xyz, axis=1)
+        with warnings.catch_warnings():  # frames where no marker is seen give NaN, quietly
+            warnings.simplefilter("ignore", RuntimeWarning)
+            centroid = np.nanmean(xyz, axis=1)
     valid = np.isfinite(centroid).all(axis=1)
     if valid.sum() < 2:
         return
