@@ -102,6 +102,12 @@ class PelvicTrajectory:
             ori = np.zeros_like(pos)
         hs = None
         events = recording.events
+        if "lab_frame" in recording.meta:  # a lab's C3D: plate contacts first, then kinematics (issue 11)
+            try:
+                from gse.gait import detect_events
+                events = detect_events(recording) or events
+            except Exception:
+                pass
         if not events:
             try:
                 from gse.gait import detect_events
@@ -110,7 +116,7 @@ class PelvicTrajectory:
                 events = None
         if events:
             hs = np.array([e.heel_strike_s for e in events if e.side == side and e.heel_strike_s is not None])
-            if len(hs) < 3:
+            if len(hs) < 2:  # two heel strikes are one whole stride: enough for an overground capture
                 hs = None
         return cls(t, pos, ori, hs, recording.meta.get("speed_mps"),
                    {"source": recording.meta.get("source"), "subject": recording.meta.get("subject")})
@@ -222,6 +228,9 @@ def replay(traj: PelvicTrajectory, duration_s: float, *, dt_s: float = 1e-3, smo
         strides = np.diff(hs_src)
         blend = min(blend_s, 0.4 * float(np.median(strides))) if len(strides) else blend_s
         usable = hs_src[(hs_src >= blend + 3 * smoothing_sigma_s) & (hs_src <= t_end - 3 * smoothing_sigma_s)]
+        inside = hs_src[(hs_src >= 0.0) & (hs_src <= t_end)]
+        if len(usable) < 3 and len(inside) >= 2:
+            return _replay_one_stride(t, t_in, rel, ori, inside, t0, offset, stance_h)
         if len(usable) < 3:
             raise SimulationError(f"the trajectory lasts {traj.duration_s:.2f} s, shorter than duration_s = {duration_s} s, "
                                   f"and has {max(len(usable) - 1, 0)} whole strides to replay cyclically (at least 2 needed)")
@@ -233,7 +242,8 @@ def replay(traj: PelvicTrajectory, duration_s: float, *, dt_s: float = 1e-3, smo
         pass_end = np.where(t < hs_b, hs_b, hs_b + period * (np.floor((t - hs_b) / period) + 1))
         w = _smoothstep((src - (hs_b - blend)) / blend) * (pass_end <= last_wrap + 1e-9)
         loop = {"loop_start_s": hs_a + t0, "loop_end_s": hs_b + t0, "period_s": period, "blend_s": blend,
-                "strides_per_loop": int(np.sum((hs_src >= hs_a) & (hs_src < hs_b)))}
+                "strides_per_loop": int(np.sum((hs_src >= hs_a) & (hs_src < hs_b))),
+                "strides_in_capture": int(np.sum((hs_src >= 0.0) & (hs_src <= t_end)) - 1)}
         inner = hs_src[(hs_src >= hs_a) & (hs_src < hs_b)]
         reps = int(np.ceil((t[-1] - hs_b) / period)) + 1
         hs = np.concatenate([hs_src[hs_src < hs_b]] + [hs_b + r * period + (inner - hs_a) for r in range(reps)])
@@ -245,6 +255,39 @@ def replay(traj: PelvicTrajectory, duration_s: float, *, dt_s: float = 1e-3, smo
         ang_s = (1 - w)[:, None] * ang_s + w[:, None] * f_ang(back)
     hs = hs[hs <= t[-1]]
     return Replay(t, rel_s, ang_s, offset.mean(axis=0), ori.mean(axis=0), hs, stance_h, loop)
+
+
+def _replay_one_stride(t, t_in, rel, ori, hs_src, t0, offset, stance_h) -> Replay:
+    """An overground capture with fewer than two whole strides (a walkway, not a treadmill): the
+    progression is already removed; take its best whole stride (the one whose end meets its start
+    most closely), spread the residual end-to-start mismatch linearly over it, and replay it with a
+    periodic spline, so the seam is continuous in position, velocity and acceleration."""
+    best, best_gap = None, np.inf
+    for a, b in zip(hs_src[:-1], hs_src[1:]):
+        if not 0.5 <= b - a <= 3.0:
+            continue
+        ia, ib = np.searchsorted(t_in, [a, b])
+        gap = float(np.linalg.norm(CubicSpline(t_in, rel, axis=0)(b) - CubicSpline(t_in, rel, axis=0)(a)))
+        if ib - ia >= 10 and gap < best_gap:
+            best, best_gap = (a, b), gap
+    if best is None:
+        raise SimulationError("the capture has no whole stride (two prosthetic-side heel strikes 0.5–3 s apart) "
+                              "to replay cyclically")
+    a, b = best
+    period = b - a
+    phase = np.linspace(0.0, period, max(20, int(round(period * 200))) + 1)
+    f_rel, f_ang = CubicSpline(t_in, rel, axis=0), CubicSpline(t_in, ori, axis=0)
+    r, g = f_rel(a + phase), f_ang(a + phase)
+    ramp = (phase / period)[:, None]
+    r, g = r - ramp * (r[-1] - r[0]), g - ramp * (g[-1] - g[0])
+    r[-1], g[-1] = r[0], g[0]
+    p_rel, p_ang = CubicSpline(phase, r, axis=0, bc_type="periodic"), CubicSpline(phase, g, axis=0, bc_type="periodic")
+    src = np.mod(t, period)
+    hs = np.arange(0.0, t[-1] + 1e-9, period)
+    loop = {"loop_start_s": a + t0, "loop_end_s": b + t0, "period_s": period, "blend_s": period,
+            "strides_per_loop": 1, "strides_in_capture": int(len(hs_src) - 1),
+            "seam_mismatch_m": best_gap, "overground": 1}
+    return Replay(t, p_rel(src), p_ang(src), offset.mean(axis=0), ori.mean(axis=0), hs, stance_h, loop)
 
 
 def joint_reference(traj: PelvicTrajectory, robot: PTSR, base_pos_m: np.ndarray, q_home: np.ndarray,
