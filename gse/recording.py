@@ -151,9 +151,4 @@ class Recording:
     def marker_labels(self) -> list[str]:
         if not self.has("markers"):
             return []
-        seen: list[str] = []
-        for c in self.streams["markers"].channels:
-            label = c.rsplit("_", 1)[0]
-            if label not in seen:
-                seen.append(label)
-        return seen
+        return list(dict.fromkeys(c.rsplit("_", 1)[0] for c in self.streams["markers"].channels))

@@ -18,6 +18,7 @@ import warnings
 
 import re
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -262,9 +263,14 @@ def marker_label(recording: Recording, side: str, part: str) -> str | None:
     RKNE, R.Knee; RANK, R.Ankle; RASI, R.ASIS; RPSI, R.PSIS. A toe label naming the toe is preferred
     to a metatarsal one.
     """
+    return _marker_label(tuple(recording.marker_labels()), side, part)
+
+
+@lru_cache(maxsize=512)
+def _marker_label(labels: tuple[str, ...], side: str, part: str) -> str | None:
     pattern = _PARTS[part]
     found = []
-    for label in recording.marker_labels():
+    for label in labels:
         norm = re.sub(r"[^a-z0-9]", "", label.lower())
         for token in (side, side[0]):
             if norm.startswith(token) and pattern.match(norm[len(token):]):

@@ -115,6 +115,8 @@ def _walk_parameters(raw: bytes, pos: int, end: int, order: str, source: str) ->
         if offset == 0:
             return
         nxt = p + offset
+        if offset < 0:  # ezc3d spends most of a minute on such a file before it gives up
+            raise GaitDataError(f"{corrupt} (a link points backwards)", source)
         if nxt <= pos or nxt > end:
             raise GaitDataError(f"{corrupt} (a link points outside it)", source)
         pos = nxt

@@ -82,7 +82,8 @@ EXPECTED = {
     "c3dorg_sample15_FP1.c3d": dict(system="type-3 plate, units 'mete', no screen axes", plates=(1, 1), events=0,
                                     frame=("+z", "+x"), cycles="no complete gait cycle"),
     "c3dorg_sample18_bad_parameter_section.c3d": dict(system="broken parameter section",
-                                                      refused="the parameter section is corrupt"),
+                                                      refused=r"the parameter section is corrupt \(a link points "
+                                                              r"backwards\)"),
     "c3dorg_sample21.c3d": dict(system="jumps, 2 type-4 plates", plates=(2, 2), events=0, frame=("+z", "+x"),
                                 cycles="no complete gait cycle"),
     "c3dorg_sample24_MotionMonitor.c3d": dict(system="Motion Monitor, Y-up", plates=(1, 1), events=0,
