@@ -4,7 +4,8 @@ For every file ezc3d itself reads, "ezc3d alone" is ``ezc3d.c3d(path)``; "total"
 costs: ``gse.io.read`` (layout check, parsing, lab frame, force plates, pelvis pose) followed by
 ``gse.gait.analyze`` (plate contacts, kinematic events, cycles, symmetry). The files ezc3d cannot
 read (SGI/MIPS, float OFFSET, broken ones) are timed apart. Best of ``--repeats`` runs, interleaved,
-in one process.
+in one process;
+the ratio is the sum over files of each one's best time.
 
     python bench/bench_c3d_corpus.py [--repeats 3] [--corpus PATH]
 """
@@ -17,6 +18,8 @@ import sys
 import time
 import warnings
 from pathlib import Path
+
+import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
@@ -61,21 +64,23 @@ def main() -> None:
         except GaitDataError:
             pass  # a refusal is part of what an upload costs
 
-    lib, tot, rest = [], [], []
+    # per file, interleaved, best of the repeats: a busy machine slows single passes, not minima
+    lib = {f: np.inf for f in both}
+    tot = {f: np.inf for f in both}
+    rest = {f: np.inf for f in ours_only}
     for _ in range(args.repeats):
-        t = time.perf_counter()
         for f in both:
+            t = time.perf_counter()
             ezc3d.c3d(str(f))
-        lib.append(time.perf_counter() - t)
-        t = time.perf_counter()
-        for f in both:
+            lib[f] = min(lib[f], time.perf_counter() - t)
+            t = time.perf_counter()
             full(f)
-        tot.append(time.perf_counter() - t)
-        t = time.perf_counter()
+            tot[f] = min(tot[f], time.perf_counter() - t)
         for f in ours_only:
+            t = time.perf_counter()
             full(f)
-        rest.append(time.perf_counter() - t)
-    best_lib, best_tot, best_rest = min(lib), min(tot), min(rest)
+            rest[f] = min(rest[f], time.perf_counter() - t)
+    best_lib, best_tot, best_rest = sum(lib.values()), sum(tot.values()), sum(rest.values())
     ratio = best_tot / best_lib
     print(f"corpus: {len(files)} files; ezc3d reads {len(both)}, the other {len(ours_only)} "
           f"({', '.join(f.name for f in ours_only)})")

@@ -109,9 +109,13 @@ def fill_gaps(stream: Stream, source: str | None, notes: list[str], max_gap_s: f
                 data[a:b, j] = data[a - 1, j]
             else:
                 if interp is None:
-                    idx = np.flatnonzero(good)
-                    interp = PchipInterpolator(idx, data[idx, j]) if idx.size > 1 else None
-                data[a:b, j] = interp(np.arange(a, b)) if interp is not None else data[a - 1, j]
+                    interp = np.flatnonzero(good)
+                # PCHIP is local (a knot's slope depends on its two neighbours only), so four good
+                # samples either side of the gap give exactly the global interpolant inside it
+                k = np.searchsorted(interp, a)
+                idx = interp[max(0, k - 4):k + 4]
+                data[a:b, j] = (PchipInterpolator(idx, data[idx, j])(np.arange(a, b)) if idx.size > 1
+                                else data[a - 1, j])
             filled_runs += 1
             filled_samples += n
             longest = max(longest, n)
