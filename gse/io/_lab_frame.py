@@ -126,15 +126,13 @@ def lab_frame_of(c, xyz: np.ndarray | None, names: list[str], plates: list[dict]
 
 
 def _up_from_markers(xyz: np.ndarray, names: list[str]) -> tuple[np.ndarray | None, str | None]:
-    """The axis of the body's height: head markers above foot markers, else the largest per-frame spread."""
+    """The axis of the body's height: head markers above foot markers (None when the labels do not tell)."""
     low = [i for i, n in enumerate(names) if any(k in n.lower() for k in _FEET)]
     high = [i for i, n in enumerate(names) if any(k in n.lower() for k in _HEAD)]
-    with np.errstate(all="ignore"):
-        if low and high:
+    if low and high:
+        with warnings.catch_warnings(), np.errstate(all="ignore"):
+            warnings.simplefilter("ignore", RuntimeWarning)
             d = np.nanmedian(np.nanmean(xyz[:, high], axis=1) - np.nanmean(xyz[:, low], axis=1), axis=0)
-            if np.isfinite(d).all() and np.max(np.abs(d)) > 0.3:
-                return _snap(d), "head markers above foot markers"
-        spread = np.nanmedian(np.nanmax(xyz, axis=1) - np.nanmin(xyz, axis=1), axis=0)
-    if np.isfinite(spread).all() and xyz.shape[1] >= 6:
-        return None, None
+        if np.isfinite(d).all() and np.max(np.abs(d)) > 0.3:
+            return _snap(d), "head markers above foot markers"
     return None, None
