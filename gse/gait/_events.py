@@ -339,7 +339,14 @@ def lab_events(recording: Recording, threshold_n: float = DEFAULT_THRESHOLD_N,
                    "used": False, "reason": None}
             reported.append(row)
             if c.heel_strike_s is None or c.toe_off_s is None:
-                row["reason"] = "cut off by the start or end of the trial"
+                if plate.side is None:
+                    row["reason"] = "cut off by the start or end of the trial"
+                    continue
+                # a force stream that is one foot's (instrumented treadmill, GSE:PLATE_SIDES): the
+                # stance's visible edge is a real event; the other is null (INTERFACE.md)
+                row.update(used=True)
+                marks += [(plate.side, kind, t, "plate") for kind, t in
+                          (("strike", c.heel_strike_s), ("off", c.toe_off_s)) if t is not None]
                 continue
             side = plate.side
             if side is None and have_feet:
@@ -373,13 +380,21 @@ def lab_events(recording: Recording, threshold_n: float = DEFAULT_THRESHOLD_N,
                          "heel's most forward position relative to the pelvis, toe off at the toe's most backward)")
     elif why_not:
         notes.append(f"no kinematic events: {why_not}")
-    if not marks:
-        fe = [e for e in recording.meta.get("file_events", []) if e.get("side") in SIDES and e.get("kind")]
-        if fe:
-            marks = [(e["side"], e["kind"], float(e["time_s"]), "file") for e in fe]
-            notes.append("events from the file's EVENT section (no plate contact and no foot markers to detect them)")
-        elif recording.events:
-            return LabEvents(sorted(recording.events, key=_event_time), reported, notes, [])
+    fe = [e for e in recording.meta.get("file_events", []) if e.get("side") in SIDES and e.get("kind")]
+    found = list(marks)
+    added = 0
+    for e in fe:  # the lab's own events where neither the plates nor the markers gave one
+        side, kind, t = e["side"], e["kind"], float(e["time_s"])
+        if any(m[0] == side and m[1] == kind and abs(m[2] - t) < KINEMATIC_MATCH_S for m in found):
+            continue
+        if any(_inside_stance(plate_marks, side, t)):
+            continue
+        marks.append((side, kind, t, "file"))
+        added += 1
+    if added:
+        notes.append(f"{added} events from the file's EVENT section where neither a plate nor the markers gave one")
+    if not marks and recording.events:
+        return LabEvents(sorted(recording.events, key=_event_time), reported, notes, [])
     events = _pair(marks)
     return LabEvents(events, reported, notes, _file_offsets(recording, marks))
 
