@@ -109,7 +109,9 @@ def test_analysis_is_served_once_the_worker_is_done(client, users, lab, h1_c3d, 
     assert doc["cycles"]["left"] >= 8 and doc["cycles"]["right"] >= 8
     assert doc["suitable"] is True  # H1 is able-bodied
     ev = doc["events"][0]
-    assert set(ev) == {"side", "heel_strike_s", "toe_off_s"} and ev["side"] in ("left", "right")
+    # INTERFACE.md (real files): analysis events add "source"
+    assert set(ev) == {"side", "heel_strike_s", "toe_off_s", "source"} and ev["side"] in ("left", "right")
+    assert ev["source"] == "plate"
     st = doc["spatiotemporal"]
     assert 55 < st["stance_percent"]["left"] < 70 and 80 < st["cadence_steps_per_min"] < 130
     params = {s["parameter"] for s in doc["symmetry"]}
