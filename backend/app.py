@@ -5,7 +5,7 @@ from __future__ import annotations
 import logging
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend import errors
@@ -68,19 +68,30 @@ async def _too_large(send, limit: int) -> None:
 
 
 class SecurityHeaders:
+    """Headers on every response; on every HTML response a strict Content-Security-Policy with a
+    nonce made for that response (templates read it through ``csp_nonce()``). A response that
+    sets its own policy (the 3D viewer) keeps it."""
+
     def __init__(self, app):
         self.app = app
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
+        from frontend.safety import page_policy, request_nonce
+
+        nonce = request_nonce(scope)
 
         async def _send(message):
             if message["type"] == "http.response.start":
                 hdrs = list(message.get("headers") or [])
-                names = {k.lower() for k, _ in hdrs}
-                for k, v in ((b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"same-origin"),
-                             (b"x-frame-options", b"SAMEORIGIN")):
+                names = {k.lower(): v for k, v in hdrs}
+                extra = [(b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"same-origin"),
+                         (b"x-frame-options", b"SAMEORIGIN")]
+                ctype = names.get(b"content-type", b"").lower()
+                if ctype.startswith(b"text/html") or ctype.startswith(b"application/xhtml"):
+                    extra.append((b"content-security-policy", page_policy(nonce).encode()))
+                for k, v in extra:
                     if k not in names:
                         hdrs.append((k, v))
                 message["headers"] = hdrs
@@ -137,11 +148,17 @@ def _offline_docs(app: FastAPI) -> None:
     app.mount("/docs-assets", StaticFiles(directory=swagger_ui_bundle.swagger_ui_path), name="docs-assets")
 
     @app.get("/docs", include_in_schema=False)
-    async def docs():
-        return get_swagger_ui_html(openapi_url="/openapi.json", title="GSE Lab API",
+    async def docs(request: Request):
+        from fastapi.responses import HTMLResponse
+
+        from frontend.safety import add_nonce_to_scripts, request_nonce
+
+        page = get_swagger_ui_html(openapi_url="/openapi.json", title="GSE Lab API",
                                    swagger_js_url="/docs-assets/swagger-ui-bundle.js",
                                    swagger_css_url="/docs-assets/swagger-ui.css",
                                    swagger_favicon_url="/docs-assets/favicon-32x32.png")
+        # its one inline script (the set-up) runs with this response's CSP nonce
+        return HTMLResponse(add_nonce_to_scripts(page.body.decode(), request_nonce(request)))
 
 
 def create_app() -> FastAPI:

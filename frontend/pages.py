@@ -26,7 +26,7 @@ from backend.routers.common import IdPath, ReleasingRoute
 from backend.routers.models import model_document
 from backend.services import jobs as job_service
 from backend.services.trials import trial_document
-from frontend import data, panels
+from frontend import data, panels, safety
 from frontend.session import PageViewer, safe_next
 
 HERE = Path(__file__).resolve().parent
@@ -69,11 +69,6 @@ def _when(v: Any) -> str:
     return v.strftime("%Y-%m-%d %H:%M")
 
 
-def _json_script(obj: Any) -> str:
-    text = obj if isinstance(obj, str) else json.dumps(obj, default=str)
-    return text.replace("</", "<\\/")
-
-
 def _pval(v: Any) -> str:
     if v is None:
         return "–"
@@ -112,7 +107,9 @@ templates.env.filters["param_value"] = _param_value
 templates.env.globals["param_label"] = lambda k: PARAM_LABELS.get(k, k.replace("_", " ").capitalize())
 templates.env.globals["kind_title"] = lambda k: KIND_TITLES.get(k, k)
 templates.env.filters["when"] = _when
-templates.env.filters["json_script"] = _json_script
+templates.env.filters["json_script"] = safety.json_script  # the only way to put JSON in a <script>
+templates.env.filters["tojson"] = safety.json_text  # a plain string: autoescaped in attributes and text
+templates.env.globals["csp_nonce"] = safety.template_nonce
 templates.env.globals["controller_name"] = data.controller_name
 templates.env.globals["parameter_label"] = lambda p: data.PARAMETER_LABELS.get(p, p)
 

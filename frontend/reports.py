@@ -11,7 +11,7 @@ import datetime as dt
 from functools import lru_cache
 from pathlib import Path
 
-from frontend import panels
+from frontend import panels, safety
 from frontend.data import prosthetic_side
 
 HERE = Path(__file__).resolve().parent
@@ -55,10 +55,10 @@ def trial_report_html(db, trial, user) -> str:
             scene, scene_error = snapshot_html(trial.id), ""
         except Exception as exc:  # a trial whose scene cannot be built still gets its report
             scene_error = f"No 3D snapshot: {exc}"
-    return _env().get_template("report_trial.html").render(
+    return _with_csp(_env().get_template("report_trial.html").render(
         trial=trial, doc=trial_document(db, trial), analysis=trial.analysis, figures=figs, scene_html=scene,
         scene_error=scene_error, plotly_js=_plotly_js(), summary=(trial.meta or {}).get("summary") or {},
-        prosthetic_side=prosthetic_side(trial), **_stamp(user))
+        prosthetic_side=prosthetic_side(trial), **_stamp(user)), scene)
 
 
 def study_report_html(db, job, user) -> str:
@@ -75,5 +75,14 @@ def study_report_html(db, job, user) -> str:
             scene = snapshot_html(shown.trial.id)
         except Exception:
             scene = None
-    return _env().get_template("report_study.html").render(plotly_js=_plotly_js(), scene_html=scene, scene_run=shown,
-                                                           report=True, **ctx, **_stamp(user))
+    return _with_csp(_env().get_template("report_study.html").render(
+        plotly_js=_plotly_js(), scene_html=scene, scene_run=shown, report=True, **ctx, **_stamp(user)), scene)
+
+
+def _with_csp(html: str, scene_html: str | None) -> str:
+    """The report's own Content-Security-Policy, as the first element of its head: only its inline
+    scripts run (by SHA-256), and those of the 3D snapshot, whose ``iframe srcdoc`` inherits it."""
+    hashes = safety.inline_script_hashes(html) + (safety.inline_script_hashes(scene_html) if scene_html else [])
+    meta = f'<meta http-equiv="Content-Security-Policy" content="{safety.report_policy(sorted(set(hashes)))}">'
+    at = html.index("<head>") + len("<head>")
+    return html[:at] + "\n" + meta + html[at:]

@@ -161,7 +161,31 @@ const GSE = (() => {
     });
   }
 
+  // --- page buttons (no inline scripts or handlers: the pages run under a strict CSP) ---
+  function wireButtons() {
+    const cancel = document.getElementById("cancel-job");
+    if (cancel) {
+      cancel.addEventListener("click", async () => {
+        cancel.disabled = true;
+        try { await api("POST", `/jobs/${cancel.dataset.job}/cancel`); }
+        catch (err) { say(document.getElementById("job-action-status"), problemText(err), "bad"); cancel.disabled = false; }
+      });
+    }
+    const re = document.getElementById("reanalyse");
+    if (re) {
+      re.addEventListener("click", async () => {
+        re.disabled = true;
+        try { await api("POST", `/trials/${re.dataset.trial}/analyze`); location.reload(); }
+        catch (err) { say(document.getElementById("trial-status"), problemText(err), "bad"); re.disabled = false; }
+      });
+    }
+    document.querySelectorAll("[data-action=back]").forEach((a) => a.addEventListener("click", (ev) => {
+      if (history.length > 1) { ev.preventDefault(); history.back(); }
+    }));
+  }
+
   function init() {
+    wireButtons();
     drawFigures();
     watchJobs();
     document.querySelectorAll("form[data-upload]").forEach(wireUpload);

@@ -10,6 +10,7 @@ same "viewer or higher" rule as reading the trial through the API.
 from __future__ import annotations
 
 import asyncio
+import gzip
 import logging
 
 import httpx
@@ -23,6 +24,7 @@ from backend.db.models import User
 from backend.db.session import session_scope
 from backend.errors import Problem
 from backend.routers.common import IdPath, ReleasingRoute
+from frontend.safety import add_nonce_to_scripts, request_nonce, viewer_policy
 from frontend.viewer.pool import TrialNotFound, ViewerPool
 
 log = logging.getLogger("gse.viewer")
@@ -75,9 +77,21 @@ def build_router() -> APIRouter:
         headers = {k: v for k, v in request.headers.items() if k.lower() in ("accept", "accept-encoding")}
         async with httpx.AsyncClient(timeout=30) as client:
             async with client.stream("GET", url, params=request.query_params, headers=headers) as upstream:
-                body = b"".join([chunk async for chunk in upstream.aiter_raw()])  # still compressed, as sent
+                html = upstream.headers.get("content-type", "").lower().startswith("text/html")
+                if html:  # decoded, to give its scripts this response's nonce
+                    body = b"".join([chunk async for chunk in upstream.aiter_bytes()])
+                else:
+                    body = b"".join([chunk async for chunk in upstream.aiter_raw()])  # still compressed, as sent
         out = {k: v for k, v in upstream.headers.items() if k.lower() not in HOP_BY_HOP}
         out["cache-control"] = "no-store"
+        if html:
+            nonce = request_nonce(request)
+            body = add_nonce_to_scripts(body.decode("utf-8"), nonce).encode("utf-8")
+            out = {k: v for k, v in out.items() if k.lower() != "content-encoding"}
+            if "gzip" in request.headers.get("accept-encoding", ""):
+                body = gzip.compress(body, compresslevel=5)
+                out["content-encoding"] = "gzip"
+            out["content-security-policy"] = viewer_policy(nonce)
         return Response(body, status_code=upstream.status_code, headers=out)
 
     @router.websocket("/viewer/{trial_id}")

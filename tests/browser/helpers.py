@@ -117,9 +117,29 @@ class LabServer:
                 pass
 
 
+# Records every Content-Security-Policy violation of every frame, before the page's scripts run.
+CSP_WATCH = """
+window.__csp = [];
+document.addEventListener('securitypolicyviolation',
+  e => window.__csp.push(e.violatedDirective + ' ' + e.blockedURI + ' ' + (e.sourceFile || '') + ':' + e.lineNumber));
+"""
+
+
+def csp_violations(page) -> list[str]:
+    """The CSP violations seen so far in the page and all of its frames."""
+    out = []
+    for frame in page.frames:
+        try:
+            out += frame.evaluate("window.__csp || []")
+        except Exception:  # a frame that went away
+            pass
+    return out
+
+
 def log_in(browser, server: LabServer, role: str):
     """A fresh browser context logged in as ``role``; returns (context, page)."""
     ctx = browser.new_context(viewport={"width": 1280, "height": 900})
+    ctx.add_init_script(CSP_WATCH)
     ctx.set_default_timeout(30_000)
     page = ctx.new_page()
     page.goto(server.url + "/login")

@@ -13,7 +13,7 @@ import time
 import httpx
 import pytest
 
-from tests.browser.helpers import log_in, screenshot
+from tests.browser.helpers import CSP_WATCH, csp_violations, log_in, screenshot
 
 pytestmark = [pytest.mark.browser, pytest.mark.timeout(300)]
 
@@ -264,6 +264,7 @@ def test_3d_view_draws_and_the_timeline_moves_the_shown_time(clinician, lab, sta
     screenshot(page, "trial_simulated_3d")
     frame.get_by_role("button", name="Play").click()
     expect(frame.get_by_text(re.compile(r"t = (?!3\.00)\d+\.\d\d s"))).to_be_visible(timeout=15_000)
+    assert csp_violations(page) == []  # the viser client runs under the viewer's strict CSP
 
 
 def test_comparison_and_study_pages(clinician, lab):
@@ -340,11 +341,15 @@ def test_the_trial_report_is_one_self_contained_file(browser, clinician, lab, st
     html = path.read_text(encoding="utf-8")
     assert not re.search(r"""<(script|link|img|iframe)[^>]+(src|href)=["']?(https?:)?//""", html), "refers to the network"
     assert 'srcdoc="' in html and html.count('data-figure="') >= 4
+    assert '<meta http-equiv="Content-Security-Policy"' in html and "'unsafe-inline'" not in html.split("style-src")[0]
     ctx = browser.new_context(offline=True)
+    ctx.add_init_script(CSP_WATCH)
     offline = ctx.new_page()
     offline.goto(path.as_uri())
     expect(offline.locator(".js-plotly-plot").first).to_be_visible(timeout=30_000)
     assert offline.locator(".js-plotly-plot").count() >= 4
+    offline.frame_locator("iframe.snapshot").locator("canvas").first.wait_for(state="visible", timeout=60_000)
+    assert csp_violations(offline) == []  # plotly and the 3D snapshot run under the report's own CSP
     screenshot(offline, "report_trial")
     ctx.close()
 
@@ -379,10 +384,12 @@ def test_the_study_page_and_its_report(browser, clinician, lab, tmp_path):
     assert not re.search(r"""<(script|link|img|iframe)[^>]+(src|href)=["']?(https?:)?//""", html)
     assert 'srcdoc="' in html  # one run's 3D snapshot
     ctx = browser.new_context(offline=True)
+    ctx.add_init_script(CSP_WATCH)
     offline = ctx.new_page()
     offline.goto(path.as_uri())
     expect(offline.locator(".js-plotly-plot").first).to_be_visible(timeout=30_000)
     expect(offline.get_by_role("heading", name="Interface force and torque (Table IV)")).to_be_visible()
+    assert csp_violations(offline) == []
     screenshot(offline, "report_study")
     ctx.close()
 
