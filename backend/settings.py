@@ -38,6 +38,7 @@ class Settings(BaseSettings):
     job_heartbeat_s: float = 5.0
     job_stale_after_s: float = 30.0  # a running job whose heartbeat is older is taken as lost
     job_max_attempts: int = 3
+    max_queued_jobs_per_user: int = 1000  # jobs one user may have waiting (429 past it)
     reaper_interval_s: float = 10.0
     broker_visibility_timeout_s: int = 6 * 3600  # above the longest job (Redis re-delivery)
 

@@ -68,7 +68,7 @@ def viewer_policy(nonce: str) -> str:
     framed by the lab's own trial page only."""
     return (f"script-src 'nonce-{nonce}' 'strict-dynamic' 'wasm-unsafe-eval'; "
             "style-src 'self' 'unsafe-inline'; img-src 'self' data: blob:; font-src 'self' data:; "
-            "connect-src 'self'; worker-src 'self' blob:; "
+            "connect-src 'self' data: blob:; worker-src 'self' blob:; "
             "object-src 'none'; base-uri 'none'; form-action 'none'; frame-ancestors 'self'")
 
 

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
-from pydantic import Field, model_validator
+from pydantic import Field, field_validator, model_validator
 
 from workers.registry import JobKind, Params, register
 
@@ -26,17 +26,81 @@ def _check_trial(db: Any, trial_id: int, field: str = "trial") -> None:
 
 # --- noop: the trivial kind, for tests and for checking a deployment's worker ----------------
 
+MAX_JOBS_PER_SUBMISSION = 200  # a noop and all its descendants: what one request may create
+MAX_CHILD_DEPTH = 4
+
+
+def _json_depth(value: Any, limit: int) -> int:
+    """Nesting depth of a JSON value, counted without recursion and stopping past ``limit``."""
+    deepest, stack = 0, [(value, 1)]
+    while stack:
+        v, d = stack.pop()
+        deepest = max(deepest, d)
+        if deepest > limit:
+            return deepest
+        if isinstance(v, dict):
+            stack.extend((x, d + 1) for x in v.values())
+        elif isinstance(v, list):
+            stack.extend((x, d + 1) for x in v)
+    return deepest
+
+
 class NoopParams(Params):
     message: str = Field(default="hello", max_length=1000, description="echoed in the result")
     steps: int = Field(default=1, ge=1, le=1000, description="progress steps to report")
     sleep_s: float = Field(default=0.0, ge=0.0, le=3600.0, description="time to spend, spread over the steps")
     fail: bool = Field(default=False, description="end failed, to exercise the failure path")
     children: list[dict[str, Any]] = Field(default_factory=list, max_length=100,
-                                           description="noop parameters of child jobs to fan out and wait for")
+                                           description="noop parameters of child jobs to fan out and wait for "
+                                                       f"(checked at submission; at most {MAX_JOBS_PER_SUBMISSION} "
+                                                       f"jobs in all, {MAX_CHILD_DEPTH} levels deep)")
+
+    @field_validator("children", mode="before")
+    @classmethod
+    def _bounded_children(cls, v: Any) -> Any:
+        # Depth first, without recursion: a 900-deep document is refused before anything walks it.
+        if isinstance(v, list) and _json_depth(v, 4 * MAX_CHILD_DEPTH + 8) > 4 * MAX_CHILD_DEPTH + 8:
+            raise ValueError(f"nested too deeply (children may nest {MAX_CHILD_DEPTH} levels)")
+        return v
+
+    @model_validator(mode="after")
+    def _children_valid(self):
+        total = noop_job_count(self.model_dump(), 1)
+        if total > MAX_JOBS_PER_SUBMISSION:
+            raise ValueError(f"children: this submission would create {total} jobs; at most "
+                             f"{MAX_JOBS_PER_SUBMISSION} are allowed")
+        return self
 
 
-register(JobKind("noop", "short", NoopParams, "workers.kinds.noop:run", min_role="viewer",
-                 description="Trivial job: reports progress, sleeps, echoes its message."))
+def noop_job_count(params: dict[str, Any], depth: int) -> int:
+    """Jobs a noop with these parameters creates (itself included); each child is validated as
+    noop parameters here, at submission, naming the bad one."""
+    from pydantic import ValidationError
+
+    total = 1
+    for i, child in enumerate(params.get("children") or []):
+        if depth >= MAX_CHILD_DEPTH:
+            raise ValueError(f"children nest more than {MAX_CHILD_DEPTH} levels deep")
+        if not isinstance(child, dict):
+            raise ValueError(f"children[{i}]: must be an object of noop parameters")
+        try:
+            kid = NoopParams.model_validate({k: v for k, v in child.items() if k != "children"}).model_dump()
+        except ValidationError as exc:
+            e = exc.errors()[0]
+            where = ".".join(str(x) for x in e["loc"])
+            raise ValueError(f"children[{i}].{where}: {e['msg']}") from None
+        kid["children"] = child.get("children") or []
+        if not isinstance(kid["children"], list):
+            raise ValueError(f"children[{i}].children: must be a list")
+        total += noop_job_count(kid, depth + 1)
+        if total > MAX_JOBS_PER_SUBMISSION:
+            return total
+    return total
+
+
+# Admin-only: it sleeps on a worker for as long as it is asked, so no one else may queue it.
+register(JobKind("noop", "short", NoopParams, "workers.kinds.noop:run", min_role="admin",
+                 description="Trivial job (admins, to check a worker): reports progress, sleeps, echoes its message."))
 
 
 # --- analyze -----------------------------------------------------------------------------------

@@ -7,7 +7,7 @@ from collections.abc import Callable
 from typing import Any
 
 from pydantic import ValidationError
-from sqlalchemy import select, update
+from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -58,7 +58,9 @@ def submit(db: Session, kind_name: str, params: dict[str, Any] | None, *, user_i
     if idempotency_key:
         existing = db.scalar(select(Job).where(Job.submitted_by == user_id, Job.idempotency_key == idempotency_key))
         if existing is not None:
-            return existing, False
+            return _same_request(existing, kind_name, params), False
+    if user_id is not None:
+        _within_queue_limit(db, user_id)
     try:
         job = create_job(db, kind_name, params, user_id=user_id, idempotency_key=idempotency_key)
         if on_create is not None:
@@ -69,7 +71,7 @@ def submit(db: Session, kind_name: str, params: dict[str, Any] | None, *, user_i
         existing = db.scalar(select(Job).where(Job.submitted_by == user_id, Job.idempotency_key == idempotency_key))
         if existing is None:
             raise
-        return existing, False
+        return _same_request(existing, kind_name, params), False
     try:
         send(job.id, job.attempt_token, job.queue)
     except Exception as exc:  # broker unreachable: the job must not look accepted
@@ -83,6 +85,27 @@ def submit(db: Session, kind_name: str, params: dict[str, Any] | None, *, user_i
     # The row as committed: queued, no children yet (a worker may already be running it; the
     # answer describes the submission, and GET /jobs/{id} the moment after).
     return job, True
+
+
+def _same_request(existing: Job, kind_name: str, params: dict[str, Any] | None) -> Job:
+    """A repeated Idempotency-Key returns its job only for the same request (the IETF
+    Idempotency-Key draft: a different body under a used key is a client error)."""
+    _kind, model = validate_params(kind_name, params)
+    if existing.kind != kind_name or existing.params != model.model_dump(mode="json"):
+        raise Problem(422, f"this Idempotency-Key was already used for job {existing.id} with a different "
+                           "kind or parameters; use a new key for a new request",
+                      errors=[{"loc": ["header", "Idempotency-Key"], "msg": "reused with a different request"}])
+    return existing
+
+
+def _within_queue_limit(db: Session, user_id: int) -> None:
+    """Each user may have at most ``GSE_MAX_QUEUED_JOBS_PER_USER`` jobs waiting (429 past it)."""
+    limit = get_settings().max_queued_jobs_per_user
+    waiting = db.scalar(select(func.count()).select_from(Job).where(
+        Job.submitted_by == user_id, Job.status == "queued", Job.parent_id.is_(None))) or 0
+    if waiting >= limit:
+        raise Problem(429, f"you already have {waiting} jobs waiting (at most {limit}); wait for some to start "
+                           "or cancel some", headers={"Retry-After": "30"})
 
 
 def cancel(db: Session, job: Job) -> Job:

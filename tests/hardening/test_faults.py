@@ -156,7 +156,7 @@ def test_broker_down_submissions_fail_clearly_and_nothing_is_lost(redis_proxy_la
     from backend.db.session import session_scope
 
     lab, proxy = redis_proxy_lab
-    h = users.h("viewer")
+    h = users.h("admin")
     proxy.stop()
     r = client.post("/api/v1/jobs", json={"kind": "noop", "params": {"message": "lost?"}}, headers=h)
     assert r.status_code == 503 and "broker" in r.json()["detail"]

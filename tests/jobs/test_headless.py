@@ -57,7 +57,7 @@ class Served:
                               capture_output=True, text=True, timeout=120)
 
     def setup_user(self) -> str:
-        r = self.gse("user", "create", "ops@test.lab", "--role", "researcher", input="ops-password\n")
+        r = self.gse("user", "create", "ops@test.lab", "--role", "admin", input="ops-password\n")
         assert r.returncode == 0, r.stderr
         r = self.gse("token", "create", "ops@test.lab", "--expires-days", "1")
         assert r.returncode == 0, r.stderr

@@ -11,7 +11,7 @@ def test_kinds_are_listed_with_schemas(client, users):
 
 
 def test_bad_parameters_are_refused_before_enqueueing(client, users):
-    h = users.h("clinician")
+    h = users.h("admin")
     r = client.post("/api/v1/jobs", json={"kind": "noop", "params": {"steps": 0}}, headers=h)
     assert r.status_code == 422
     assert r.json()["errors"][0]["loc"] == ["body", "params", "steps"]
@@ -25,7 +25,7 @@ def test_bad_parameters_are_refused_before_enqueueing(client, users):
 
 
 def test_a_worker_runs_the_trivial_job(client, users, worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     r = client.post("/api/v1/jobs", json={"kind": "noop", "params": {"message": "hi", "steps": 4, "sleep_s": 0.4}},
                     headers=h)
     assert r.status_code == 201
@@ -43,7 +43,7 @@ def test_a_worker_runs_the_trivial_job(client, users, worker):
 
 
 def test_a_failing_job_ends_failed_with_its_reason(client, users, worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     job = client.post("/api/v1/jobs", json={"kind": "noop", "params": {"fail": True}}, headers=h).json()
     done = wait_job(client, h, job["id"])
     assert done["status"] == "failed"

@@ -39,13 +39,13 @@ def _wait_running(client, h, job_id, timeout=30):
 
 
 def test_submit_and_finish(client, users, worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     done = wait_job(client, h, _submit(client, h, {"message": "via broker"})["id"])
     assert done["status"] == "succeeded" and done["result"]["message"] == "via broker"
 
 
 def test_cancel_a_queued_job_before_any_worker_takes_it(client, users, start_worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     job = _submit(client, h, {"sleep_s": 0.5})
     r = client.post(f"/api/v1/jobs/{job['id']}/cancel", headers=h).json()
     assert r["status"] == "cancelled"
@@ -57,7 +57,7 @@ def test_cancel_a_queued_job_before_any_worker_takes_it(client, users, start_wor
 
 
 def test_cancel_a_running_job(client, users, worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     job = _submit(client, h, {"sleep_s": 30, "steps": 300})
     assert _wait_running(client, h, job["id"])["status"] == "running"
     t0 = time.monotonic()
@@ -69,13 +69,13 @@ def test_cancel_a_running_job(client, users, worker):
 
 
 def test_only_the_submitter_or_a_researcher_may_cancel(client, users, worker):
-    job = _submit(client, users.h("viewer"), {"sleep_s": 5, "steps": 50})
+    job = _submit(client, users.h("admin"), {"sleep_s": 5, "steps": 50})
     assert client.post(f"/api/v1/jobs/{job['id']}/cancel", headers=users.h("clinician")).status_code == 403
     assert client.post(f"/api/v1/jobs/{job['id']}/cancel", headers=users.h("researcher")).status_code == 200
 
 
 def test_a_killed_worker_s_job_is_rerun_by_another(client, users, start_worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     first = start_worker()
     job = _submit(client, h, {"sleep_s": 4, "steps": 40, "message": "survivor"})
     assert _wait_running(client, h, job["id"])["status"] == "running"
@@ -89,7 +89,7 @@ def test_a_killed_worker_s_job_is_rerun_by_another(client, users, start_worker):
 
 
 def test_a_job_that_keeps_losing_its_worker_fails_with_a_reason(client, users, start_worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     first = start_worker()
     job = _submit(client, h, {"sleep_s": 30, "steps": 300})
     with session_scope() as db:
@@ -106,7 +106,7 @@ def test_no_job_stays_running_without_a_live_worker(client, users, start_worker)
     """Heartbeat timeout (3 s) + reaper interval (0.5 s) bound how long a lost job looks alive."""
     from workers.reaper import reap_once
 
-    h = users.h("viewer")
+    h = users.h("admin")
     w = start_worker()
     job = _submit(client, h, {"sleep_s": 30, "steps": 300})
     assert _wait_running(client, h, job["id"])["status"] == "running"
@@ -120,18 +120,22 @@ def test_no_job_stays_running_without_a_live_worker(client, users, start_worker)
 
 
 def test_idempotent_resubmission_returns_the_same_job(client, users, worker):
-    h = users.h("clinician")
+    h = users.h("admin")
     a = client.post("/api/v1/jobs", json={"kind": "noop", "params": {}}, headers={**h, "Idempotency-Key": "k-1"})
     b = client.post("/api/v1/jobs", json={"kind": "noop", "params": {}}, headers={**h, "Idempotency-Key": "k-1"})
     assert (a.status_code, b.status_code) == (201, 200)
     assert a.json()["id"] == b.json()["id"]
-    other_user = _submit(client, users.h("viewer"), {}, key="k-1")
+    from backend.auth import create_user, issue_token
+
+    with session_scope() as db:
+        second = issue_token(db, create_user(db, "admin2@test.lab", "admin", "admin2-password"), name="t")[1]
+    other_user = _submit(client, {"Authorization": f"Bearer {second}"}, {}, key="k-1")
     assert other_user["id"] != a.json()["id"]
     assert client.get("/api/v1/jobs?kind=noop", headers=h).json()["total"] == 2
 
 
 def test_two_workers_share_a_queue(client, users, start_worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     start_worker()
     start_worker()
     t0 = time.monotonic()
@@ -145,7 +149,7 @@ def test_two_workers_share_a_queue(client, users, start_worker):
 
 
 def test_a_parent_fails_with_its_failing_child_and_stops_the_others(client, users, start_worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     start_worker(concurrency=2)
     parent = _submit(client, h, {"children": [{"sleep_s": 30, "steps": 300}, {"fail": True, "sleep_s": 0.5},
                                               {"sleep_s": 30, "steps": 300}]})
@@ -158,7 +162,7 @@ def test_a_parent_fails_with_its_failing_child_and_stops_the_others(client, user
 
 
 def test_a_parent_collects_its_children(client, users, start_worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     start_worker(concurrency=1)  # one slot: the waiting parent must not hold it
     parent = _submit(client, h, {"message": "p", "children": [{"message": "a"}, {"message": "b"}]})
     done = wait_job(client, h, parent["id"], timeout=60)
@@ -167,7 +171,7 @@ def test_a_parent_collects_its_children(client, users, start_worker):
 
 
 def test_cancelling_a_parent_cancels_its_children(client, users, start_worker):
-    h = users.h("viewer")
+    h = users.h("admin")
     start_worker(concurrency=1)
     parent = _submit(client, h, {"children": [{"sleep_s": 30, "steps": 300}, {"sleep_s": 30, "steps": 300}]})
     deadline = time.monotonic() + 30
