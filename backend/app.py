@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import json
 import logging
+import re
+import uuid
 from contextlib import asynccontextmanager
 
 from fastapi import FastAPI, Request
@@ -65,6 +68,49 @@ async def _too_large(send, limit: int) -> None:
                 "headers": [(b"content-type", b"application/problem+json"), (b"content-length", str(len(body)).encode()),
                             (b"connection", b"close")]})
     await send({"type": "http.response.body", "body": body})
+
+
+_REQUEST_ID = re.compile(r"^[A-Za-z0-9._-]{1,64}$")
+
+
+class ServerErrors:
+    """Every request gets an id (``X-Request-ID``, the client's if it sent a sane one); an
+    unhandled exception becomes a 500 problem+json document naming that id, with the traceback
+    in the log only. The exception is not re-raised, so the server keeps the keep-alive
+    connection open (a re-raised error made uvicorn drop it after a plain-text 500)."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        incoming = dict(scope.get("headers") or []).get(b"x-request-id", b"").decode("latin-1")
+        rid = incoming if _REQUEST_ID.match(incoming) else uuid.uuid4().hex
+        scope.setdefault("state", {})["request_id"] = rid
+        started = False
+
+        async def _send(message):
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+                message["headers"] = [*(message.get("headers") or []), (b"x-request-id", rid.encode())]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, _send)
+        except Exception:
+            log.exception("request %s %s %s failed", rid, scope.get("method"), scope.get("path"))
+            if started:
+                return  # the response is on its way; nothing better can be sent now
+            body = json.dumps({"type": "https://gse-lab.invalid/problems/internal-server-error",
+                               "title": "Internal Server Error", "status": 500,
+                               "detail": f"the lab could not answer this request; quote request id {rid} "
+                                         "to its administrator", "request_id": rid, "errors": []}).encode()
+            await _send({"type": "http.response.start", "status": 500,
+                         "headers": [(b"content-type", b"application/problem+json"),
+                                     (b"content-length", str(len(body)).encode())]})
+            await _send({"type": "http.response.body", "body": body})
 
 
 class SecurityHeaders:
@@ -197,6 +243,7 @@ def create_app() -> FastAPI:
         install_frontend = None
     if install_frontend is not None:
         install_frontend(app)
+    app.add_middleware(ServerErrors)  # innermost: its 500s get the headers below too
     app.add_middleware(BodyLimit)
     app.add_middleware(SecurityHeaders)
     app.openapi = _problem_openapi(app)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import re
 from http import HTTPStatus
 from typing import Any
 
@@ -12,6 +13,18 @@ from sqlalchemy.exc import DataError, InterfaceError, OperationalError
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 PROBLEM = "application/problem+json"
+
+
+_SERVER_PATH = re.compile(r"(?<![\w/:.])(?:[A-Za-z]:\\|/)(?:tmp|var|home|root|usr|work|opt|srv|private|proc|etc|mnt|run|data|Users)"
+                          r"(?:[/\\][^\s'\"`:,;()\[\]<>]*)*")
+
+
+def scrub_paths(text: str | None) -> str | None:
+    """A message for users without the server's file-system paths: each becomes its last part
+    (a temporary upload folder's full path told a probe where the lab keeps its files)."""
+    if not text:
+        return text
+    return _SERVER_PATH.sub(lambda m: "…/" + re.split(r"[/\\]", m.group(0).rstrip("/\\"))[-1], text)
 
 
 class Problem(Exception):
@@ -35,15 +48,20 @@ def not_found(what: str, ident: Any) -> Problem:
 
 def problem_response(status: int, detail: str, *, title: str | None = None,
                      errors: list[dict[str, Any]] | None = None, type_: str | None = None,
-                     headers: dict[str, str] | None = None) -> JSONResponse:
+                     headers: dict[str, str] | None = None, request: Request | None = None) -> JSONResponse:
     title = title or HTTPStatus(status).phrase
+    errors = [{**e, "msg": scrub_paths(e["msg"])} if isinstance(e, dict) and isinstance(e.get("msg"), str) else e
+              for e in errors or []]
     body = {
         "type": type_ or f"https://gse-lab.invalid/problems/{title.lower().replace(' ', '-')}",
         "title": title,
         "status": status,
-        "detail": detail,
-        "errors": errors or [],
+        "detail": scrub_paths(detail) if isinstance(detail, str) else detail,
+        "errors": errors,
     }
+    rid = getattr(getattr(request, "state", None), "request_id", None) if request is not None else None
+    if rid and status >= 500:
+        body["request_id"] = rid  # the same id as the X-Request-ID header and the server's log
     return JSONResponse(body, status_code=status, media_type=PROBLEM, headers=headers)
 
 
@@ -55,7 +73,7 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(Problem)
     async def _problem(_req: Request, exc: Problem):
         return problem_response(exc.status, exc.detail, title=exc.title, errors=exc.errors,
-                                type_=exc.type, headers=exc.headers)
+                                type_=exc.type, headers=exc.headers, request=_req)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_req: Request, exc: RequestValidationError):
@@ -68,7 +86,7 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(StarletteHTTPException)
     async def _http(_req: Request, exc: StarletteHTTPException):
         detail = exc.detail if isinstance(exc.detail, str) else HTTPStatus(exc.status_code).phrase
-        return problem_response(exc.status_code, detail, headers=getattr(exc, "headers", None))
+        return problem_response(exc.status_code, detail, headers=getattr(exc, "headers", None), request=_req)
 
     @app.exception_handler(DataError)
     async def _unstorable(_req: Request, exc: DataError):
@@ -79,4 +97,4 @@ def install(app: FastAPI) -> None:
     @app.exception_handler(InterfaceError)
     async def _db_down(_req: Request, exc: Exception):
         return problem_response(503, "the database is unreachable or busy; try again shortly",
-                                title="Service Unavailable", headers={"Retry-After": "5"})
+                                title="Service Unavailable", headers={"Retry-After": "5"}, request=_req)

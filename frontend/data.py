@@ -208,9 +208,10 @@ def subject_symmetry(db: Session, subject: Subject) -> dict[str, Any]:
     trials = list(db.scalars(select(Trial).where(Trial.subject_id == subject.id, Trial.source == "capture",
                                                  Trial.analysis.is_not(None)).order_by(Trial.id)))
     per: dict[str, list[tuple[float, float]]] = {}
+    trials = [t for t in trials if isinstance(t.analysis, dict)]  # a JSON null is "no analysis" too
     for t in trials:
-        for s in t.analysis.get("symmetry", []):
-            if s.get("si_percent_mean") is not None:
+        for s in t.analysis.get("symmetry") or []:
+            if isinstance(s, dict) and s.get("si_percent_mean") is not None:
                 per.setdefault(s["parameter"], []).append((s["si_percent_mean"], s.get("si_percent_abs_mean")
                                                            or abs(s["si_percent_mean"])))
     rows = [{"parameter": p, "label": PARAMETER_LABELS.get(p, p), "si_percent_mean": float(np.mean([v for v, _ in vs])),

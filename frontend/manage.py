@@ -54,6 +54,7 @@ def sim_rows(sim: dict[str, Any]) -> list[dict[str, Any]]:
     for key, entry in (sim or {}).items():
         if isinstance(entry, dict) and "value" in entry:
             value, source = entry.get("value"), entry.get("source", "")
+            source = source if isinstance(source, str) else "" if source is None else str(source)
         else:
             value, source = entry, ""
         kind = "bool" if isinstance(value, bool) else "number" if isinstance(value, (int, float)) else \

@@ -333,7 +333,7 @@ def trials_page(request: Request, db: SessionDep, viewer: PageViewer,
                 source: Annotated[str, Query(max_length=20)] = "",
                 controller: Annotated[str, Query(max_length=20)] = "",
                 speed_mps: Annotated[str, Query(max_length=12)] = "",
-                offset: Annotated[int, Query(ge=0)] = 0):
+                offset: Annotated[int, Query(ge=0, le=2_147_483_647)] = 0):
     stmt = (select(Trial).options(selectinload(Trial.files), selectinload(Trial.streams), selectinload(Trial.subject),
                                   selectinload(Trial.prosthesis)).order_by(Trial.id.desc()))
     filters = {"subject_id": subject_id, "prosthesis": prosthesis, "source": source, "controller": controller,
@@ -442,7 +442,7 @@ def _kinds_for(viewer) -> list[dict]:
 @router.get("/jobs")
 def jobs_page(request: Request, db: SessionDep, viewer: PageViewer,
               status: Annotated[str, Query(max_length=20)] = "", kind: Annotated[str, Query(max_length=32)] = "",
-              offset: Annotated[int, Query(ge=0)] = 0):
+              offset: Annotated[int, Query(ge=0, le=2_147_483_647)] = 0):
     stmt = select(Job).where(Job.parent_id.is_(None)).order_by(Job.id.desc())
     if status in STATUS_LABEL:
         stmt = stmt.where(Job.status == status)

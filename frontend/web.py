@@ -39,7 +39,7 @@ def install(app: FastAPI) -> None:
         if path.startswith(("/api/", "/viewer/", "/static/", "/vendor/")) or path in ("/health", "/ready") \
                 or "text/html" not in request.headers.get("accept", ""):
             return problem_response(exc.status, exc.detail, title=exc.title, errors=exc.errors, type_=exc.type,
-                                    headers=exc.headers)
+                                    headers=exc.headers, request=request)
         return pages.templates.TemplateResponse(request, "error.html",
                                                 {"viewer": None, "status": exc.status, "title": exc.title,
                                                  "detail": exc.detail}, status_code=exc.status)

@@ -21,7 +21,7 @@ from sqlalchemy.exc import DBAPIError, IntegrityError, OperationalError
 
 from backend.db.models import Job, JobLog, utcnow
 from backend.db.session import session_scope
-from backend.errors import Problem
+from backend.errors import Problem, scrub_paths
 from backend.settings import get_settings
 from backend.storage import get_store
 from gse.errors import GSEError
@@ -387,6 +387,11 @@ def _retry_later(ctx: JobContext, job: Job, exc: Exception) -> str:
 
 
 def _fail(ctx: JobContext, reason: str, detail: str = "") -> None:
+    # The reason is for every reader (and the job log): no server paths. The traceback
+    # (detail) stays with the row, shown to admins only, and goes to the worker's log.
+    reason = scrub_paths(str(reason)) or "failed"
+    if detail:
+        log.info("job %s failed: %s\n%s", ctx.job_id, reason, detail)
     try:
         ctx.log(f"failed: {reason}")
     except Exception:

@@ -75,8 +75,9 @@ def list_jobs(db: SessionDep, _u: Viewer, limit: LimitQ = 50, offset: OffsetQ = 
 
 
 @router.get("/jobs/{job_id}", response_model=JobOut, summary="One job, with its result")
-def read_job(job_id: IdPath, db: SessionDep, _u: Viewer):
-    return job_service.job_document(db, _get_job(db, job_id))
+def read_job(job_id: IdPath, db: SessionDep, user: Viewer):
+    # a failed job's traceback is for admins (and the log); everyone sees its reason
+    return job_service.job_document(db, _get_job(db, job_id), show_detail=role_at_least(user.role, "admin"))
 
 
 @router.post("/jobs/{job_id}/cancel", response_model=JobOut, summary="Cancel a queued or running job")

@@ -136,9 +136,13 @@ def create_prosthesis(body: ProsthesisCreate, request: Request, db: SessionDep, 
         raise Problem(409, f"a prosthesis with slug {body.slug} already exists")
     p = Prosthesis(**body.model_dump())
     db.add(p)
-    db.flush()
-    audit(db, user, "create", "prosthesis", p.slug, {}, request)
-    db.commit()
+    try:
+        db.flush()
+        audit(db, user, "create", "prosthesis", p.slug, {}, request)
+        db.commit()
+    except IntegrityError:  # another request created the same slug between the check and here
+        db.rollback()
+        raise Problem(409, f"a prosthesis with slug {body.slug} already exists") from None
     return p
 
 

@@ -12,7 +12,7 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from backend.db.models import Job, utcnow
-from backend.errors import Problem
+from backend.errors import Problem, scrub_paths
 from backend.settings import get_settings
 from workers.registry import KINDS, get_kind
 
@@ -135,8 +135,10 @@ def _descendants(db: Session, job_id: int) -> list[int]:
     return out
 
 
-def job_document(db: Session, job: Job, *, with_result: bool = True, new: bool = False) -> dict[str, Any]:
-    """The job as the API shows it; ``new``: just submitted (no children to look up)."""
+def job_document(db: Session, job: Job, *, with_result: bool = True, new: bool = False,
+                 show_detail: bool = False) -> dict[str, Any]:
+    """The job as the API shows it; ``new``: just submitted (no children to look up). A failure's
+    ``detail`` (its traceback) is shown only with ``show_detail`` (admins); the reason to all."""
     children = [] if new else list(db.scalars(select(Job.id).where(Job.parent_id == job.id).order_by(Job.id)))
     doc = {
         "id": job.id,
@@ -149,7 +151,7 @@ def job_document(db: Session, job: Job, *, with_result: bool = True, new: bool =
         "created_at": job.created_at,
         "started_at": job.started_at,
         "finished_at": job.finished_at,
-        "error": ({"reason": job.error_reason, "detail": job.error_detail or ""}
+        "error": ({"reason": scrub_paths(job.error_reason), "detail": (job.error_detail or "") if show_detail else ""}
                   if job.status == "failed" and job.error_reason else None),
         "result": job.result if with_result else None,
         "parent_id": job.parent_id,

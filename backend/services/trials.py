@@ -9,6 +9,7 @@ what was written: no row, no file.
 from __future__ import annotations
 
 import hashlib
+import math
 import re
 import shutil
 import tempfile
@@ -128,6 +129,21 @@ class TrialDraft:
         store.delete_prefix(self.prefix)
 
 
+def file_speed(value: Any) -> float | None:
+    """A walking speed read from a file's metadata, checked like the upload form's (0 < v ≤ 5 m/s):
+    a value the form would refuse is refused from a file too, naming it."""
+    if value is None:
+        return None
+    bad = isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) \
+        or not 0 < value <= 5
+    if bad:
+        shown = repr(value)[:60]
+        raise Problem(422, f"speed_mps: the file's metadata gives the walking speed as {shown}; it must be a number "
+                           "of m/s above 0 and at most 5 (give speed_mps in the form to override it)",
+                      errors=[{"loc": ["file", "meta", "speed_mps"], "msg": "must be a number in (0, 5] m/s"}])
+    return float(value)
+
+
 def draft_trial(store: ArtifactStore, *, subject_id: int | None, recording: Recording, source: str,
                 files: list[StagedFile] = (), speed_mps: float | None = None, prosthesis: Prosthesis | None = None,
                 controller: str | None = None, notes: str = "", user_id: int | None = None,
@@ -140,7 +156,7 @@ def draft_trial(store: ArtifactStore, *, subject_id: int | None, recording: Reco
     the same transaction as the trial (set ``fields["subject_id"]`` before ``insert``).
     """
     if speed_mps is None:
-        speed_mps = recording.meta.get("speed_mps")
+        speed_mps = file_speed(recording.meta.get("speed_mps"))
     meta = recording_meta(recording)
     if extra_meta:
         meta.update(extra_meta)

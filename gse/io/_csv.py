@@ -120,6 +120,8 @@ def _comments(comments: list[str], source: str):
                 meta[key.strip()] = json.loads(val)
             except json.JSONDecodeError:
                 meta[key.strip()] = val.strip()
+            except RecursionError:
+                raise GaitDataError(f"meta {key.strip()}: the JSON value is nested too deeply", source) from None
         elif words[0] == "event":
             if len(words) != 4:
                 raise GaitDataError(f"'{line.strip()}': an event line is '# event <side> <heel_strike_s> "

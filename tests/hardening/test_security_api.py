@@ -89,3 +89,267 @@ def test_a_reused_idempotency_key_with_a_different_body_is_422(client, users):
     assert (a.status_code, same.status_code) == (201, 200) and same.json()["id"] == a.json()["id"]
     assert other.status_code == 422 and "Idempotency-Key" in other.json()["detail"]
     assert _jobs() == 1
+
+
+# --- 3. tracebacks and server paths went to every reader -------------------------------------------
+
+def test_a_failed_job_shows_its_reason_to_all_and_its_traceback_to_admins_only(client, users):
+    from backend.db.models import utcnow
+
+    with session_scope() as db:
+        job = Job(kind="noop", queue="short", params={}, status="failed", submitted_by=users.ids["viewer"],
+                  finished_at=utcnow(), error_reason="cannot read /tmp/gse-upload-x1y2/H1.c3d: bad header",
+                  error_detail='Traceback (most recent call last):\n  File "/work/lab/gse/io/_c3d.py", line 1')
+        db.add(job)
+        db.flush()
+        jid = job.id
+    viewer = client.get(f"/api/v1/jobs/{jid}", headers=users.h("viewer")).json()
+    assert viewer["error"]["detail"] == "" and "Traceback" not in json.dumps(viewer)
+    assert viewer["error"]["reason"] == "cannot read …/H1.c3d: bad header"
+    admin = client.get(f"/api/v1/jobs/{jid}", headers=users.h("admin")).json()
+    assert admin["error"]["detail"].startswith("Traceback")
+
+
+def test_the_runner_keeps_server_paths_out_of_the_reason(client, users):
+    """A kind that fails on a missing file: the stored reason names the file, not the folder."""
+    from workers.runner import JobContext, _fail
+    from backend.db.models import utcnow
+
+    with session_scope() as db:
+        job = Job(kind="noop", queue="short", params={}, status="running", submitted_by=users.ids["admin"],
+                  attempt_token="t" * 32, started_at=utcnow())
+        db.add(job)
+        db.flush()
+        jid = job.id
+    ctx = JobContext(jid, "t" * 32, "noop", users.ids["admin"])
+    _fail(ctx, "[Errno 2] No such file or directory: '/var/lib/gse/store/trials/ab/streams/markers.parquet'",
+          "Traceback …")
+    doc = client.get(f"/api/v1/jobs/{jid}", headers=users.h("viewer")).json()
+    assert doc["status"] == "failed" and "/var/lib" not in json.dumps(doc) and "markers.parquet" in doc["error"]["reason"]
+    log = client.get(f"/api/v1/jobs/{jid}/log", headers=users.h("viewer")).json()
+    assert "/var/lib" not in json.dumps(log)
+
+
+def test_an_unreadable_upload_names_the_problem_not_the_temporary_folder(client, users):
+    r = client.post("/api/v1/trials", data={"subject_id": "1"}, headers=users.h("clinician"),
+                    files=[("file", ("walk.c3d", b"not a c3d file at all" * 50, "application/octet-stream"))])
+    assert r.status_code in (415, 422), r.text
+    assert "walk.c3d" in r.text or "c3d" in r.text.lower()
+    import tempfile
+
+    assert tempfile.gettempdir() not in r.text and "/tmp/" not in r.text and "Traceback" not in r.text
+
+
+# --- 6. every 5xx is problem+json with a request id; the connection survives it ---------------------
+
+def _serve(app):
+    import socket
+    import threading
+    import time
+
+    import uvicorn
+
+    s = socket.socket()
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="critical", lifespan="off"))
+    t = threading.Thread(target=server.run, daemon=True)
+    t.start()
+    deadline = time.monotonic() + 20
+    while not server.started:
+        assert time.monotonic() < deadline
+        time.sleep(0.05)
+    return server, port
+
+
+def _read_response(sock) -> tuple[bytes, bytes]:
+    buf = b""
+    while b"\r\n\r\n" not in buf:
+        chunk = sock.recv(65536)
+        if not chunk:
+            return buf, b""
+        buf += chunk
+    head, _, body = buf.partition(b"\r\n\r\n")
+    length = int(next(ln.split(b":", 1)[1] for ln in head.split(b"\r\n") if ln.lower().startswith(b"content-length")))
+    while len(body) < length:
+        chunk = sock.recv(65536)
+        if not chunk:
+            break
+        body += chunk
+    return head, body
+
+
+def test_a_500_is_a_problem_with_a_request_id_and_keeps_the_connection(lab_any):
+    import socket
+
+    from backend.app import create_app
+
+    app = create_app()
+
+    @app.get("/api/v1/test-boom")  # an unhandled bug in an endpoint, as the listed 500s were
+    def boom():
+        raise RuntimeError("a bug at /work/lab/secret/place.py")
+
+    server, port = _serve(app)
+    try:
+        sock = socket.create_connection(("127.0.0.1", port), timeout=10)
+        sock.sendall(b"GET /api/v1/test-boom HTTP/1.1\r\nHost: x\r\nX-Request-ID: probe-42\r\n\r\n")
+        head, body = _read_response(sock)
+        assert head.startswith(b"HTTP/1.1 500"), head
+        assert b"application/problem+json" in head and b"x-request-id: probe-42" in head.lower()
+        doc = json.loads(body)
+        assert doc["status"] == 500 and doc["request_id"] == "probe-42" and "probe-42" in doc["detail"]
+        assert "secret" not in body.decode() and "Traceback" not in body.decode()
+        sock.sendall(b"GET /health HTTP/1.1\r\nHost: x\r\n\r\n")  # the same keep-alive connection
+        head, body = _read_response(sock)
+        assert head.startswith(b"HTTP/1.1 200"), head
+        sock.close()
+    finally:
+        server.should_exit = True
+
+
+def _log_in(client, role):
+    r = client.post("/login", data={"email": f"{role}@test.lab", "password": f"{role}-password", "next": "/"},
+                    follow_redirects=False)
+    assert r.status_code == 303, r.text
+
+
+def _recording(seconds=3.0):
+    from gse.synth import demo_subject, synth_walk
+
+    return synth_walk(demo_subject("H1"), 1.0, seconds, seed=5)
+
+
+def _csv_with_meta(tmp_path, line: str) -> bytes:
+    from gse.io import write_csv
+
+    path = tmp_path / "walk.csv"
+    write_csv(_recording(), path)
+    key = line.split("=", 1)[0]
+    lines = [ln for ln in path.read_text().splitlines() if not ln.startswith(key + "=")]
+    lines.insert(1, line)
+    return ("\n".join(lines) + "\n").encode()
+
+
+def _subject_id(client, users) -> int:
+    return client.get("/api/v1/subjects", params={"code": "H1"}, headers=users.h("viewer")).json()["items"][0]["id"]
+
+
+def _trials() -> int:
+    from backend.db.models import Trial
+
+    with session_scope() as db:
+        return db.scalar(select(func.count()).select_from(Trial))
+
+
+@pytest.mark.parametrize("meta", ['speed_mps="fast"', "speed_mps=[1, 2]", "speed_mps=-3", "speed_mps=Infinity",
+                                  "speed_mps=0", "speed_mps=true"])
+def test_a_csv_whose_metadata_speed_is_not_a_speed_is_a_clear_422(client, users, tmp_path, meta):
+    from backend.services.seed import seed_all
+
+    with session_scope() as db:
+        seed_all(db)
+    before = _trials()
+    body = _csv_with_meta(tmp_path, f"# meta {meta}")
+    r = client.post("/api/v1/trials", data={"subject_id": str(_subject_id(client, users))}, headers=users.h("clinician"),
+                    files=[("file", ("walk.csv", body, "text/csv"))])
+    assert r.status_code == 422, r.text[:300]
+    assert "speed_mps" in r.json()["detail"]
+    assert _trials() == before
+    # the form's value wins over the file's
+    ok = client.post("/api/v1/trials", data={"subject_id": str(_subject_id(client, users)), "speed_mps": "1.1"},
+                     headers=users.h("clinician"), files=[("file", ("walk.csv", body, "text/csv"))])
+    assert ok.status_code == 201 and ok.json()["speed_mps"] == 1.1
+
+
+def test_5000_deep_json_in_csv_metadata_is_a_clear_422(client, users, tmp_path):
+    from backend.services.seed import seed_all
+
+    with session_scope() as db:
+        seed_all(db)
+    body = _csv_with_meta(tmp_path, "# meta notes=" + "[" * 5000 + "]" * 5000)
+    r = client.post("/api/v1/trials", data={"subject_id": str(_subject_id(client, users))}, headers=users.h("clinician"),
+                    files=[("file", ("walk.csv", body, "text/csv"))])
+    assert r.status_code == 422 and "nested too deeply" in r.text, r.text[:500]
+
+
+def test_a_c3d_whose_metadata_speed_is_negative_is_refused(client, users, tmp_path):
+    from backend.services.seed import seed_all
+    from gse.io import read_c3d, write_c3d
+
+    with session_scope() as db:
+        seed_all(db)
+    rec = _recording()
+    rec.meta["speed_mps"] = -3.0
+    path = tmp_path / "neg.c3d"
+    write_c3d(rec, path)
+    if read_c3d(path).meta.get("speed_mps") != -3.0:
+        pytest.fail("write_c3d does not carry speed_mps; this test needs a C3D that does")
+    r = client.post("/api/v1/trials", data={"subject_id": str(_subject_id(client, users))}, headers=users.h("clinician"),
+                    files=[("file", ("neg.c3d", path.read_bytes(), "application/octet-stream"))])
+    assert r.status_code == 422 and "speed_mps" in r.json()["detail"], r.text[:300]
+
+
+def test_the_subjects_page_survives_a_trial_whose_analysis_is_null(client, users, tmp_path):
+    from backend.db.models import Trial
+    from backend.services.seed import seed_all
+
+    with session_scope() as db:
+        seed_all(db)
+    body = _csv_with_meta(tmp_path, "# meta speed_mps=1.0")
+    r = client.post("/api/v1/trials", data={"subject_id": str(_subject_id(client, users))}, headers=users.h("clinician"),
+                    files=[("file", ("walk.csv", body, "text/csv"))])
+    assert r.status_code == 201, r.text[:300]
+    with session_scope() as db:
+        t = db.get(Trial, r.json()["id"])
+        t.analysis = None  # stored as JSON null: "IS NOT NULL" in SQL, None in Python
+    _log_in(client, "viewer")
+    page = client.get("/subjects")
+    assert page.status_code == 200 and "H1" in page.text
+    assert client.get("/subjects").status_code == 200  # and stays working
+
+
+def test_a_huge_page_offset_is_a_422_not_a_500(client, users):
+    _log_in(client, "viewer")
+    for path in ("/jobs", "/trials"):
+        r = client.get(path, params={"offset": 2**63}, headers={"accept": "text/html"})
+        assert r.status_code == 422, (path, r.status_code)
+    r = client.get("/api/v1/jobs", params={"offset": 2**63}, headers=users.h("viewer"))
+    assert r.status_code == 422
+
+
+def test_a_sim_source_that_is_a_number_is_refused_and_a_stored_one_shows(client, users):
+    from backend.db.models import Prosthesis
+    from backend.services.seed import seed_all
+
+    with session_scope() as db:
+        seed_all(db)
+    h = users.h("researcher")
+    r = client.patch("/api/v1/prostheses/otto-7e7", json={"sim": {"hip_x": {"value": 1, "source": 42}}}, headers=h)
+    assert r.status_code == 422 and "hip_x.source" in json.dumps(r.json()), r.text
+    with session_scope() as db:  # one stored before the check existed
+        p = db.scalar(select(Prosthesis).where(Prosthesis.slug == "otto-7e7"))
+        p.sim = {**p.sim, "hip_x": {"value": 1, "source": 42}}
+    _log_in(client, "researcher")
+    page = client.get("/prostheses/otto-7e7")
+    assert page.status_code == 200 and "hip_x" in page.text
+    assert client.get("/api/v1/prostheses/otto-7e7", headers=h).status_code == 200
+
+
+def test_two_requests_creating_one_slug_get_201_and_409(client, users):
+    import concurrent.futures
+    import threading
+
+    h = users.h("researcher")
+    for attempt in range(5):
+        barrier = threading.Barrier(4)
+
+        def create(_):
+            barrier.wait()
+            return client.post("/api/v1/prostheses", headers=h,
+                               json={"slug": f"race-{attempt}", "name": "Race", "component": "hip"}).status_code
+
+        with concurrent.futures.ThreadPoolExecutor(4) as pool:
+            codes = sorted(pool.map(create, range(4)))
+        assert codes == [201, 409, 409, 409], codes
