@@ -204,6 +204,60 @@ class Heartbeat(threading.Thread):
         self.stopped.set()
 
 
+class CancelWatch(threading.Thread):
+    """Every kind honours cancel within 2 s: a kind that checks ``ctx.check_cancel()`` stops by
+    itself (it polls every 0.5 s); one that does not is interrupted ``grace_s`` after the request
+    by ``JobCancelled`` raised in the job's thread (between two Python bytecodes, so also inside
+    numpy/torch loops, though not inside one long C call)."""
+
+    def __init__(self, job_id: int, token: str, grace_s: float = 1.0, poll_s: float = 0.25):
+        super().__init__(daemon=True, name=f"cancel-watch-{job_id}")
+        self.job_id, self.token, self.grace_s, self.poll_s = job_id, token, grace_s, poll_s
+        self.target = threading.get_ident()
+        self.stopped = threading.Event()
+        self.lock = threading.Lock()
+        self.armed = True
+        self.fired = False
+
+    def _asked_to_stop(self) -> bool:
+        with session_scope() as db:
+            row = db.execute(select(Job.cancel_requested, Job.attempt_token, Job.status)
+                             .where(Job.id == self.job_id)).one_or_none()
+        return row is None or bool(row.cancel_requested) or row.attempt_token != self.token or row.status != "running"
+
+    def run(self) -> None:
+        asked_at = None
+        while not self.stopped.wait(self.poll_s):
+            try:
+                if not self._asked_to_stop():
+                    continue
+            except Exception:  # the database is busy: look again at the next poll
+                continue
+            now = time.monotonic()
+            asked_at = asked_at if asked_at is not None else now
+            if now - asked_at < self.grace_s:
+                continue
+            with self.lock:
+                if self.armed:
+                    import ctypes
+
+                    ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self.target),
+                                                               ctypes.py_object(JobCancelled))
+                    self.fired = True
+            asked_at = now  # again after another grace period if the first did not land
+
+    def disarm(self) -> None:
+        """The runner returned or raised: interrupt nothing from now on (a pending interruption
+        is withdrawn)."""
+        with self.lock:
+            self.armed = False
+            if self.fired:
+                import ctypes
+
+                ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self.target), None)
+        self.stopped.set()
+
+
 # --- the task ----------------------------------------------------------------------------------
 
 def _claim(job_id: int, token: str) -> Job | None:
@@ -227,8 +281,10 @@ def _claim(job_id: int, token: str) -> Job | None:
 def _finish(ctx: JobContext, status: str, **values: Any) -> bool:
     values.setdefault("finished_at", utcnow())
     with session_scope() as db:
-        res = db.execute(update(Job).where(Job.id == ctx.job_id, Job.attempt_token == ctx.token)
-                         .values(status=status, phase="", **values))
+        stmt = update(Job).where(Job.id == ctx.job_id, Job.attempt_token == ctx.token)
+        if status == "succeeded":  # a job that was asked to stop never ends succeeded
+            stmt = stmt.where(Job.cancel_requested.is_(False))
+        res = db.execute(stmt.values(status=status, phase="", **values))
         ok = res.rowcount == 1
         parent_id = db.scalar(select(Job.parent_id).where(Job.id == ctx.job_id))
     if ok and parent_id is not None:
@@ -308,16 +364,25 @@ def execute(job_id: int, token: str) -> str:
     ctx = JobContext(job_id, token, job.kind, job.submitted_by, phase=job.phase)
     beat = Heartbeat(job_id, token, get_settings().job_heartbeat_s)
     beat.start()
+    watch = CancelWatch(job_id, token)
+    watch.start()
     started = time.monotonic()
     try:
-        params = kind.params(**job.params)
-        ctx.log(f"{job.kind} started on {worker_name()} (attempt {job.attempts})")
-        result = kind.load_runner()(ctx, params)
+        try:
+            params = kind.params(**job.params)
+            ctx.log(f"{job.kind} started on {worker_name()} (attempt {job.attempts})")
+            result = kind.load_runner()(ctx, params)
+        finally:
+            watch.disarm()
         if result is None:
             result = {}
         if not _finish(ctx, "succeeded", result=result, progress_fraction=1.0,
                        progress_message="done"):
             ctx.discard_written()
+            if _cancel_requested(job_id, token):  # cancelled after its last check: not a success
+                _finish(ctx, "cancelled", progress_message="cancelled")
+                cancel_children(job_id)
+                return "cancelled"
             return "superseded"
         ctx.keep_written()
         ctx.log(f"succeeded in {time.monotonic() - started:.1f} s")
@@ -357,7 +422,13 @@ def execute(job_id: int, token: str) -> str:
         _fail(ctx, f"internal error: {type(exc).__name__}: {exc}", traceback.format_exc())
         return "failed"
     finally:
+        watch.disarm()
         beat.stop()
+
+
+def _cancel_requested(job_id: int, token: str) -> bool:
+    with session_scope() as db:
+        return bool(db.scalar(select(Job.cancel_requested).where(Job.id == job_id, Job.attempt_token == token)))
 
 
 def _retry_later(ctx: JobContext, job: Job, exc: Exception) -> str:

@@ -353,3 +353,83 @@ def test_two_requests_creating_one_slug_get_201_and_409(client, users):
         with concurrent.futures.ThreadPoolExecutor(4) as pool:
             codes = sorted(pool.map(create, range(4)))
         assert codes == [201, 409, 409, 409], codes
+
+
+# --- 4. a cancelled noop ran to the end and ended succeeded ---------------------------------------
+
+def _queued_job(params, kind="noop", user_id=None) -> tuple[int, str]:
+    from backend.services.jobs import create_job
+
+    with session_scope() as db:
+        job = create_job(db, kind, params, user_id=user_id)
+        return job.id, job.attempt_token
+
+
+def _cancel_later(job_id: int, after_s: float):
+    import threading
+    import time
+
+    from backend.services.jobs import cancel
+
+    def go():
+        time.sleep(after_s)
+        with session_scope() as db:
+            cancel(db, db.get(Job, job_id))
+
+    t = threading.Thread(target=go, daemon=True)
+    t.start()
+    return t
+
+
+def test_a_one_step_hour_long_noop_stops_within_2_s_of_cancel(lab_any):
+    import time
+
+    from workers.runner import execute
+
+    job_id, token = _queued_job({"sleep_s": 3600, "steps": 1})
+    _cancel_later(job_id, 0.5)
+    t0 = time.monotonic()
+    assert execute(job_id, token) == "cancelled"
+    assert time.monotonic() - t0 < 0.5 + 2.0
+    with session_scope() as db:
+        job = db.get(Job, job_id)
+        assert job.status == "cancelled" and job.result is None
+
+
+def test_a_kind_that_never_checks_for_cancel_is_stopped_within_2_s(lab_any):
+    """The runner's watch interrupts a loop that never calls ctx.check_cancel()."""
+    import time
+
+    from backend.db.models import utcnow
+    from workers.runner import CancelWatch, JobCancelled
+
+    with session_scope() as db:
+        job = Job(kind="noop", queue="short", params={}, status="running", attempt_token="w" * 32,
+                  started_at=utcnow())
+        db.add(job)
+        db.flush()
+        job_id = job.id
+    watch = CancelWatch(job_id, "w" * 32)
+    watch.start()
+    _cancel_later(job_id, 0.3)
+    t0 = time.monotonic()
+    with pytest.raises(JobCancelled):
+        try:
+            while time.monotonic() - t0 < 30:
+                sum(range(1000))  # busy Python work that never looks at the job
+        finally:
+            watch.disarm()
+    assert time.monotonic() - t0 < 0.3 + 2.0
+    time.sleep(0.6)  # disarmed: nothing more is raised here
+
+
+def test_a_job_asked_to_stop_never_ends_succeeded(lab_any):
+    from workers.runner import JobContext, _claim, _finish
+
+    job_id, token = _queued_job({})
+    assert _claim(job_id, token) is not None
+    with session_scope() as db:
+        db.get(Job, job_id).cancel_requested = True
+    assert _finish(JobContext(job_id, token, "noop", None), "succeeded", result={}) is False
+    with session_scope() as db:
+        assert db.get(Job, job_id).status == "running"

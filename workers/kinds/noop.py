@@ -14,12 +14,21 @@ def run(ctx: JobContext, p) -> dict:
     for i in range(p.steps):
         ctx.check_cancel()
         if p.sleep_s:
-            time.sleep(p.sleep_s / p.steps)
+            _sleep(ctx, p.sleep_s / p.steps)
         ctx.progress((i + 1) / p.steps, f"step {i + 1} of {p.steps}")
     if p.fail:
         raise JobFailed("failed on request (fail=true)")
     ctx.log(f"echo: {p.message}")
     return {"message": p.message, "steps": p.steps}
+
+
+def _sleep(ctx: JobContext, seconds: float) -> None:
+    """Sleep in short slices, checking for cancel between them (a one-step hour-long sleep was
+    not cancellable)."""
+    end = time.monotonic() + seconds
+    while (left := end - time.monotonic()) > 0:
+        ctx.check_cancel()
+        time.sleep(min(0.2, left))
 
 
 def _fan_out(ctx: JobContext, p) -> dict:
