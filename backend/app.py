@@ -210,6 +210,9 @@ def _offline_docs(app: FastAPI) -> None:
 def create_app() -> FastAPI:
     settings = get_settings()
     settings.ensure_data_dir()
+    from backend.auth import login_throttle
+
+    login_throttle.clear()  # failed-login counts belong to one running server
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):

@@ -50,6 +50,102 @@ def verify_password(password_hash: str, password: str) -> bool:
         return False
 
 
+# --- logging in: constant-ish time, throttled ----------------------------------------------------
+
+_DUMMY_HASH: str | None = None
+
+
+def _dummy_hash() -> str:
+    global _DUMMY_HASH
+    if _DUMMY_HASH is None:
+        _DUMMY_HASH = _hasher.hash(secrets.token_urlsafe(16))
+    return _DUMMY_HASH
+
+
+class LoginThrottle:
+    """Failed logins per account and per client address, with exponential back-off.
+
+    After ``free`` failures (5 per account, 20 per address) within ``window_s``, each further
+    attempt must wait 2^(n - free) s (at most ``max_wait_s``) after the last failure; until then it
+    is refused with 429 and Retry-After, without looking at the password. A success clears the
+    account's count. Counts live in this process (each server process throttles on its own)."""
+
+    def __init__(self, window_s: float = 900.0, max_wait_s: float = 900.0):
+        import threading
+
+        self.window_s, self.max_wait_s = window_s, max_wait_s
+        self._fails: dict[tuple[str, str], tuple[int, float]] = {}
+        self._lock = threading.Lock()
+
+    FREE = {"account": 5, "address": 20}
+
+    def _entry(self, key: tuple[str, str], now: float) -> tuple[int, float]:
+        n, last = self._fails.get(key, (0, 0.0))
+        if n and now - last > self.window_s:
+            self._fails.pop(key, None)
+            return 0, 0.0
+        return n, last
+
+    def wait_s(self, email: str, address: str, now: float | None = None) -> float:
+        import time
+
+        now = time.monotonic() if now is None else now
+        wait = 0.0
+        with self._lock:
+            for kind, value in (("account", email), ("address", address)):
+                n, last = self._entry((kind, value), now)
+                over = n - self.FREE[kind]
+                if over >= 0:
+                    wait = max(wait, min(self.max_wait_s, 2.0 ** over) - (now - last))
+        return max(0.0, wait)
+
+    def failed(self, email: str, address: str) -> None:
+        import time
+
+        now = time.monotonic()
+        with self._lock:
+            for key in (("account", email), ("address", address)):
+                n, _ = self._entry(key, now)
+                self._fails[key] = (n + 1, now)
+
+    def succeeded(self, email: str) -> None:
+        with self._lock:
+            self._fails.pop(("account", email), None)
+
+    def clear(self) -> None:
+        with self._lock:
+            self._fails.clear()
+
+
+login_throttle = LoginThrottle()
+
+
+def check_login(db: Session, request: Request | None, email: str, password: str, via: str) -> User:
+    """The user these credentials belong to, or Problem 401 (429 while throttled). Unknown and
+    inactive accounts cost one Argon2 verification too, so the answer's time does not tell which
+    e-mails have accounts. Every failure and every throttled attempt leaves an audit row."""
+    import math
+
+    email = email.strip().lower()
+    address = request.client.host if request is not None and request.client is not None else ""
+    wait = login_throttle.wait_s(email, address)
+    if wait > 0:
+        audit(db, None, "login_throttled", "user", "", {"email": email, "via": via, "retry_after_s": math.ceil(wait)},
+              request)
+        db.commit()
+        raise Problem(429, f"too many failed logins; try again in {math.ceil(wait)} s",
+                      headers={"Retry-After": str(math.ceil(wait))})
+    user = db.scalar(select(User).where(User.email == email))
+    ok = verify_password(user.password_hash if user is not None else _dummy_hash(), password)
+    if user is None or not user.active or not ok:
+        login_throttle.failed(email, address)
+        audit(db, user, "login_failed", "user", user.id if user else "", {"email": email, "via": via}, request)
+        db.commit()
+        raise Problem(401, "wrong e-mail or password")
+    login_throttle.succeeded(email)
+    return user
+
+
 def _sha256(value: str) -> str:
     """Tokens and session cookies are stored as HMAC-SHA-256 keyed with GSE_SECRET_KEY, so a copy
     of the database alone cannot be matched against leaked values. Every host of a lab must share

@@ -18,8 +18,8 @@ from fastapi.templating import Jinja2Templates
 from sqlalchemy import func, select
 from sqlalchemy.orm import selectinload
 
-from backend.auth import SESSION_COOKIE, SessionDep, audit, clear_session_cookies, end_session, \
-    set_session_cookies, start_session, verify_password
+from backend.auth import SESSION_COOKIE, SessionDep, audit, check_login, clear_session_cookies, end_session, \
+    set_session_cookies, start_session
 from backend.db.models import Benchmark, Job, Prosthesis, Subject, TrainedModel, Trial, User
 from backend.errors import Problem
 from backend.routers.common import IdPath, ReleasingRoute
@@ -128,22 +128,43 @@ def _trial(db, trial_id: int) -> Trial:
 
 # --- login / logout -----------------------------------------------------------------------------
 
+LOGIN_CSRF_COOKIE = "gse_login_csrf"
+
+
+def _login_form(request: Request, status_code: int = 200, headers=None, **ctx) -> HTMLResponse:
+    """The login page with a fresh login-CSRF token, in the form and in a SameSite=Strict cookie
+    (double submit): another site cannot log a browser in to an account of its choosing."""
+    import secrets
+
+    token = secrets.token_urlsafe(24)
+    resp = templates.TemplateResponse(request, "login.html", {"viewer": None, "error": None, "login_csrf": token, **ctx},
+                                      status_code=status_code, headers=headers)
+    resp.set_cookie(LOGIN_CSRF_COOKIE, token, httponly=True, samesite="strict", path="/login", max_age=3600,
+                    secure=request.url.scheme == "https")
+    return resp
+
+
 @router.get("/login")
 def login_page(request: Request, next: str = ""):
-    return templates.TemplateResponse(request, "login.html", {"viewer": None, "next": safe_next(next), "error": None})
+    return _login_form(request, next=safe_next(next))
 
 
 @router.post("/login")
 def login_submit(request: Request, db: SessionDep, email: Annotated[str, Form(max_length=320)],
-                 password: Annotated[str, Form(max_length=1000)], next: Annotated[str, Form(max_length=2000)] = "/"):
-    email = email.strip().lower()
-    user = db.scalar(select(User).where(User.email == email))
-    if user is None or not user.active or not verify_password(user.password_hash, password):
-        audit(db, user, "login_failed", "user", user.id if user else "", {"email": email, "via": "dashboard"}, request)
-        db.commit()
-        return templates.TemplateResponse(request, "login.html",
-                                          {"viewer": None, "next": safe_next(next), "error": "Wrong e-mail or password.",
-                                           "email": email}, status_code=401)
+                 password: Annotated[str, Form(max_length=1000)], next: Annotated[str, Form(max_length=2000)] = "/",
+                 login_csrf: Annotated[str, Form(max_length=200)] = ""):
+    import hmac
+
+    cookie = request.cookies.get(LOGIN_CSRF_COOKIE, "")
+    if not login_csrf or not cookie or not hmac.compare_digest(login_csrf, cookie):
+        return _login_form(request, status_code=403, next=safe_next(next), email=email.strip().lower(),
+                           error="The login form had expired or came from another site; please log in again.")
+    try:
+        user = check_login(db, request, email, password, via="dashboard")
+    except Problem as exc:
+        text = "Wrong e-mail or password." if exc.status == 401 else f"Too many failed logins: {exc.detail}."
+        return _login_form(request, status_code=exc.status, headers=exc.headers, next=safe_next(next), error=text,
+                           email=email.strip().lower())
     raw, csrf = start_session(db, user)
     audit(db, user, "login", "user", user.id, {"via": "dashboard"}, request)
     db.commit()

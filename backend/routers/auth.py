@@ -11,6 +11,7 @@ from backend.auth import (
     CurrentUser,
     SessionDep,
     audit,
+    check_login,
     clear_session_cookies,
     create_user,
     end_session,
@@ -43,13 +44,7 @@ router = APIRouter(route_class=ReleasingRoute, tags=["auth"])
 
 
 def _check_login(db, request: Request, email: str, password: str) -> User:
-    email = email.strip().lower()
-    user = db.scalar(select(User).where(User.email == email))
-    if user is None or not user.active or not verify_password(user.password_hash, password):
-        audit(db, user, "login_failed", "user", user.id if user else "", {"email": email}, request)
-        db.commit()
-        raise Problem(401, "wrong e-mail or password")
-    return user
+    return check_login(db, request, email, password, via="api")
 
 
 @router.post("/auth/login", response_model=LoginOut, summary="Log in (sets the browser session cookie)")

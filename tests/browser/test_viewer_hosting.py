@@ -4,6 +4,7 @@ logged-in session, stopped when idle and at shutdown; the motion it draws from a
 
 from __future__ import annotations
 
+import re
 import socket
 import time
 
@@ -28,7 +29,9 @@ def capture_id(client, users, sqlite_lab) -> int:
 
 
 def _log_in(client, role="viewer"):
-    r = client.post("/login", data={"email": f"{role}@test.lab", "password": f"{role}-password", "next": "/trials"},
+    token = re.search(r'name="login_csrf" value="([^"]+)"', client.get("/login").text).group(1)
+    r = client.post("/login", data={"email": f"{role}@test.lab", "password": f"{role}-password", "next": "/trials",
+                                    "login_csrf": token},
                     follow_redirects=False)
     assert r.status_code == 303 and r.headers["location"] == "/trials"
     assert "gse_session" in client.cookies

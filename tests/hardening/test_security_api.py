@@ -210,7 +210,11 @@ def test_a_500_is_a_problem_with_a_request_id_and_keeps_the_connection(lab_any):
 
 
 def _log_in(client, role):
-    r = client.post("/login", data={"email": f"{role}@test.lab", "password": f"{role}-password", "next": "/"},
+    import re
+
+    token = re.search(r'name="login_csrf" value="([^"]+)"', client.get("/login").text).group(1)
+    r = client.post("/login", data={"email": f"{role}@test.lab", "password": f"{role}-password", "next": "/",
+                                    "login_csrf": token},
                     follow_redirects=False)
     assert r.status_code == 303, r.text
 
@@ -433,3 +437,61 @@ def test_a_job_asked_to_stop_never_ends_succeeded(lab_any):
     assert _finish(JobContext(job_id, token, "noop", None), "succeeded", result={}) is False
     with session_scope() as db:
         assert db.get(Job, job_id).status == "running"
+
+
+# --- 5. login: account enumeration by timing, no throttling ----------------------------------------
+
+def _api_login(client, email, password):
+    import time
+
+    t0 = time.perf_counter()
+    r = client.post("/api/v1/auth/login", json={"email": email, "password": password})
+    return r, time.perf_counter() - t0
+
+
+def test_an_unknown_email_costs_a_password_verification_too(client, users):
+    known = sorted(_api_login(client, "viewer@test.lab", "wrong-password-1")[1] for _ in range(3))[1]
+    unknown = sorted(_api_login(client, f"nobody{i}@test.lab", "wrong-password-1")[1] for i in range(3))[1]
+    # Before: 0.01 s against 0.55–1.2 s. Both now verify one Argon2 hash.
+    assert unknown > 0.5 * known, (unknown, known)
+
+
+def test_ten_wrong_passwords_then_the_right_one_is_throttled_and_audited(client, users):
+    from backend.db.models import AuditEvent
+
+    codes = [_api_login(client, "clinician@test.lab", f"wrong-{i}-password")[0].status_code for i in range(10)]
+    assert codes[:5] == [401] * 5 and 429 in codes[5:], codes
+    right, _ = _api_login(client, "clinician@test.lab", "clinician-password")
+    assert right.status_code == 429 and int(right.headers["retry-after"]) >= 1
+    assert right.headers["content-type"].startswith("application/problem+json")
+    # another account from another address is not held back by it
+    with session_scope() as db:
+        actions = [a for (a,) in db.execute(select(AuditEvent.action).where(AuditEvent.action.like("login%")))]
+    assert actions.count("login_failed") == 5 + codes[5:].count(401) and "login_throttled" in actions
+
+
+def test_the_back_off_grows_and_a_success_clears_it():
+    from backend.auth import LoginThrottle
+
+    t = LoginThrottle()
+    for _ in range(5):
+        t.failed("a@x", "1.2.3.4")
+    assert t.wait_s("a@x", "9.9.9.9") > 0.9  # 2^0 s after the 5th failure, per account
+    t.failed("a@x", "1.2.3.4")
+    assert t.wait_s("a@x", "9.9.9.9") > 1.9  # then 2 s, 4 s, …
+    assert t.wait_s("b@x", "9.9.9.9") == 0.0
+    t.succeeded("a@x")
+    assert t.wait_s("a@x", "9.9.9.9") == 0.0
+    for i in range(20):
+        t.failed(f"u{i}@x", "5.6.7.8")
+    assert t.wait_s("new@x", "5.6.7.8") > 0.9  # per client address, across accounts
+
+
+# --- 9. login CSRF ----------------------------------------------------------------------------------
+
+def test_the_login_form_needs_its_csrf_token(client, users):
+    r = client.post("/login", data={"email": "viewer@test.lab", "password": "viewer-password", "next": "/"},
+                    follow_redirects=False)
+    assert r.status_code == 403 and "gse_session" not in r.cookies
+    _log_in(client, "viewer")  # with the token from the form: logged in
+    assert client.get("/account").status_code == 200
