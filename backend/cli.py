@@ -313,6 +313,20 @@ def _read_password() -> str:
     return pw
 
 
+def _cli_audit(db, action: str, entity: str, entity_id, detail: dict) -> None:
+    """An audit row for a change made from the command line, naming the operator's OS account."""
+    import getpass
+
+    from backend.db.models import AuditEvent
+
+    try:
+        who = getpass.getuser()
+    except Exception:
+        who = "unknown"
+    db.add(AuditEvent(user_id=None, actor=f"cli:{who}", action=action, entity=entity, entity_id=str(entity_id),
+                      detail={**detail, "via": "cli"}, ip=""))
+
+
 @user_app.command("create")
 def user_create(email: str, role: Annotated[str, typer.Option(help="viewer|clinician|researcher|admin")] = "viewer"):
     """Create a user; the password is read from stdin when it is not a terminal."""
@@ -325,6 +339,7 @@ def user_create(email: str, role: Annotated[str, typer.Option(help="viewer|clini
     try:
         with session_scope() as db:
             user = create_user(db, email, role, password)
+            _cli_audit(db, "create", "user", user.id, {"email": user.email, "role": user.role})
             out.print(f"created {user.email} ({user.role}), id {user.id}")
     except ValueError as exc:
         _fail(str(exc), EXIT_USAGE)
@@ -390,6 +405,7 @@ def token_create(email: str, expires_days: Annotated[Optional[float], typer.Opti
         if user is None:
             _fail(f"no user {email}", EXIT_USAGE)
         tok, raw = issue_token(db, user, name, expires_days)
+        _cli_audit(db, "create", "token", tok.id, {"name": tok.name, "for": user.email})
         err.print(f"token {tok.id} for {user.email}" + (f", expires {tok.expires_at:%Y-%m-%d}" if tok.expires_at else ""))
     print(raw)
 

@@ -65,7 +65,17 @@ class Settings(BaseSettings):
         return int(self.upload_limit_mb * 1024 * 1024)
 
     def ensure_data_dir(self) -> None:
-        self.data_dir.mkdir(parents=True, exist_ok=True)
+        """The data folder, readable by the lab's own account only (0700), and files this process
+        creates from now on 0600 (umask 077): the database, its WAL, the broker's file and the
+        stored artifacts hold session and CSRF tokens and subjects' data."""
+        import os
+
+        os.umask(0o077)
+        self.data_dir.mkdir(parents=True, exist_ok=True, mode=0o700)
+        try:
+            self.data_dir.chmod(0o700)
+        except OSError:  # not ours to change (a mounted volume): leave it
+            pass
 
     def resolved_secret_key(self) -> str:
         if self.secret_key:

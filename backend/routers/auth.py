@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
-from sqlalchemy import select
+from sqlalchemy import func, select
 
 from backend.auth import (
     SESSION_COOKIE,
@@ -133,6 +133,14 @@ def update_user(user_id: IdPath, body: UserUpdate, request: Request, db: Session
         raise not_found("user", user_id)
     # null means "leave as it is" (none of these fields may be emptied)
     changes = {k: v for k, v in body.model_dump(exclude_unset=True).items() if v is not None}
+    demoted = changes.get("role", user.role) != "admin" or changes.get("active", user.active) is False
+    if user.role == "admin" and user.active and demoted:
+        others = db.scalar(select(func.count()).select_from(User).where(
+            User.role == "admin", User.active.is_(True), User.id != user.id)) or 0
+        if others == 0:
+            raise Problem(409, f"{user.email} is the last active admin; make another user admin first",
+                          errors=[{"loc": ["body", "role" if "role" in changes else "active"],
+                                   "msg": "the lab needs an active admin"}])
     if "password" in changes:
         ended = set_password(db, user, changes.pop("password"))
         changes["password"] = "reset"

@@ -495,3 +495,65 @@ def test_the_login_form_needs_its_csrf_token(client, users):
     assert r.status_code == 403 and "gse_session" not in r.cookies
     _log_in(client, "viewer")  # with the token from the form: logged in
     assert client.get("/account").status_code == 200
+
+
+# --- 9. data folder permissions, CLI audit rows, the last admin ------------------------------------
+
+def test_the_data_folder_is_0700_and_its_files_0600(tmp_path):
+    import os
+    import stat
+    import subprocess
+    import sys
+
+    from tests.conftest import ROOT
+
+    env = {k: v for k, v in os.environ.items() if not k.startswith("GSE_")}
+    env.update({"GSE_DATA_DIR": str(tmp_path / "var"), "PYTHONPATH": str(ROOT)})
+    setup = ("from backend.app import create_app; from backend.db import migrate; create_app(); migrate.upgrade();"
+             "from backend.settings import get_settings; get_settings().resolved_secret_key();"
+             "from workers.runner import send")
+    r = subprocess.run([sys.executable, "-c", setup], cwd=ROOT, env=env, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = subprocess.run([sys.executable, "-m", "backend.cli", "user", "create", "ops@x.lab", "--role", "admin"],
+                       cwd=ROOT, env=env, input="ops-password-1\n", capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    var = tmp_path / "var"
+    assert stat.S_IMODE(var.stat().st_mode) == 0o700
+    files = [p for p in var.rglob("*") if p.is_file()]
+    assert any(p.name == "gse.db" for p in files)
+    loose = {str(p.relative_to(var)): oct(stat.S_IMODE(p.stat().st_mode)) for p in files
+             if stat.S_IMODE(p.stat().st_mode) & 0o077}
+    assert loose == {}
+
+
+def test_users_and_tokens_made_from_the_cli_leave_audit_rows(lab_any):
+    import os
+    import subprocess
+    import sys
+
+    from backend.db.models import AuditEvent
+    from tests.conftest import ROOT
+
+    env = {**os.environ, **lab_any.env}
+    r = subprocess.run([sys.executable, "-m", "backend.cli", "user", "create", "cli@x.lab", "--role", "researcher"],
+                       cwd=ROOT, env=env, input="cli-password-1\n", capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    r = subprocess.run([sys.executable, "-m", "backend.cli", "token", "create", "cli@x.lab"], cwd=ROOT, env=env,
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    with session_scope() as db:
+        rows = [(a.action, a.entity, a.detail.get("via"), a.actor) for a in db.scalars(select(AuditEvent))]
+    assert ("create", "user", "cli") in [r[:3] for r in rows] and ("create", "token", "cli") in [r[:3] for r in rows]
+    assert all(r[3].startswith("cli:") for r in rows if r[2] == "cli")
+
+
+def test_the_last_active_admin_cannot_demote_or_disable_itself(client, users):
+    h = users.h("admin")
+    me = users.ids["admin"]
+    r = client.patch(f"/api/v1/users/{me}", json={"role": "viewer"}, headers=h)
+    assert r.status_code == 409 and "last active admin" in r.json()["detail"]
+    assert client.patch(f"/api/v1/users/{me}", json={"active": False}, headers=h).status_code == 409
+    assert client.get("/api/v1/auth/me", headers=h).json()["role"] == "admin"
+    other = users.ids["researcher"]
+    assert client.patch(f"/api/v1/users/{other}", json={"role": "admin"}, headers=h).status_code == 200
+    assert client.patch(f"/api/v1/users/{me}", json={"role": "viewer"}, headers=h).status_code == 200
