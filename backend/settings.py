@@ -44,6 +44,7 @@ class Settings(BaseSettings):
 
     # Viewer
     viewer_idle_s: float = 600.0
+    viewer_max_per_user: int = 4  # 3D view servers one user may have running at once
 
     log_level: str = "info"
 

@@ -23,7 +23,7 @@ def install(app: FastAPI) -> None:
     from frontend import manage, pages
     from frontend.viewer.proxy import build_router
 
-    pool = ViewerPool(get_settings().viewer_idle_s)
+    pool = ViewerPool(get_settings().viewer_idle_s, get_settings().viewer_max_per_user)
     app.state.viewer_pool = pool
     app.state.shutdown_hooks.append(pool.shutdown)
 

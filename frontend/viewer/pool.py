@@ -8,7 +8,9 @@ to it. A server is idle when no browser is connected and nothing touched it for
 
 from __future__ import annotations
 
+import hmac
 import logging
+import secrets
 import threading
 import time
 from dataclasses import dataclass, field
@@ -27,6 +29,51 @@ NEEDED_STREAMS = ("pelvis_position", "pelvis_position_reference", "robot_joint_p
 
 class TrialNotFound(LookupError):
     pass
+
+
+class TooManyViewers(RuntimeError):
+    pass
+
+
+# --- the view servers answer only the backend's proxy -----------------------------------------
+#
+# A viser server has no authentication and listens on a loopback port, where any local process
+# could reach it. Every request to one (its page and its WebSocket) must carry this process's
+# secret in a header that only the proxy adds, after it has checked the browser's session.
+
+SECRET_HEADER = "X-GSE-View-Secret"
+VIEW_SECRET = secrets.token_urlsafe(32)
+_guard_installed = False
+
+
+def _install_secret_guard() -> None:
+    """Wrap the ``process_request`` hook viser gives ``websockets.asyncio.server.serve`` so that
+    requests without the secret are refused with 403 before viser sees them."""
+    global _guard_installed
+    if _guard_installed:
+        return
+    import websockets.asyncio.server as ws_server
+
+    original = ws_server.serve
+
+    def serve(handler, *args, process_request=None, **kwargs):
+        if getattr(handler, "__module__", "").startswith("viser."):
+            inner = process_request
+
+            def guarded(connection, request):
+                given = request.headers.get(SECRET_HEADER, "")
+                if not hmac.compare_digest(given, VIEW_SECRET):
+                    return connection.respond(403, "only the lab's backend may open this view\n")
+                return inner(connection, request) if inner is not None else None
+
+            process_request = guarded
+        return original(handler, *args, process_request=process_request, **kwargs)
+
+    ws_server.serve = serve
+    import viser.infra._infra as viser_infra  # it calls websockets.asyncio.server.serve by attribute
+
+    assert viser_infra.websockets.asyncio.server is ws_server
+    _guard_installed = True
 
 
 def trial_title(trial) -> str:
@@ -106,14 +153,16 @@ class ViewerEntry:
     port: int
     connections: int = 0
     last_used: float = field(default_factory=time.monotonic)
+    started_by: int | None = None
 
     def touch(self) -> None:
         self.last_used = time.monotonic()
 
 
 class ViewerPool:
-    def __init__(self, idle_s: float):
+    def __init__(self, idle_s: float, max_per_user: int = 4):
         self.idle_s = float(idle_s)
+        self.max_per_user = int(max_per_user)  # view servers one user may have running at once
         self._entries: dict[int, ViewerEntry] = {}
         self._creating: dict[int, threading.Lock] = {}
         self._lock = threading.Lock()
@@ -122,12 +171,16 @@ class ViewerPool:
 
     # -- lookup / creation (blocking: call from a thread) -----------------------------------
 
-    def get(self, trial_id: int) -> ViewerEntry:
+    def get(self, trial_id: int, user_id: int | None = None) -> ViewerEntry:
         with self._lock:
             entry = self._entries.get(trial_id)
             if entry is not None:
                 entry.touch()
                 return entry
+            if user_id is not None and self.max_per_user and \
+                    sum(1 for e in self._entries.values() if e.started_by == user_id) >= self.max_per_user:
+                raise TooManyViewers(f"you already have {self.max_per_user} 3D views open; close one (they stop "
+                                     f"{self.idle_s:g} s after their last viewer leaves) and try again")
             lock = self._creating.setdefault(trial_id, threading.Lock())
         with lock:
             with self._lock:
@@ -138,9 +191,10 @@ class ViewerPool:
             if self._stopping.is_set():
                 raise RuntimeError("the viewer is shutting down")
             motion, title = load_motion(trial_id)
+            _install_secret_guard()
             server = viser.ViserServer(host="127.0.0.1", port=0, label=title, verbose=False)
             scene = TrialScene(server, motion, title)
-            entry = ViewerEntry(trial_id, server, scene, server.get_port())
+            entry = ViewerEntry(trial_id, server, scene, server.get_port(), started_by=user_id)
             with self._lock:
                 self._entries[trial_id] = entry
                 self._creating.pop(trial_id, None)

@@ -25,7 +25,7 @@ from backend.db.session import session_scope
 from backend.errors import Problem
 from backend.routers.common import IdPath, ReleasingRoute
 from frontend.safety import add_nonce_to_scripts, request_nonce, viewer_policy
-from frontend.viewer.pool import TrialNotFound, ViewerPool
+from frontend.viewer.pool import SECRET_HEADER, VIEW_SECRET, TooManyViewers, TrialNotFound, ViewerPool
 
 log = logging.getLogger("gse.viewer")
 
@@ -36,11 +36,13 @@ def _pool(app) -> ViewerPool:
     return app.state.viewer_pool
 
 
-async def _entry(request_app, trial_id: int):
+async def _entry(request_app, trial_id: int, user_id: int | None = None):
     try:
-        return await asyncio.to_thread(_pool(request_app).get, trial_id)
+        return await asyncio.to_thread(_pool(request_app).get, trial_id, user_id)
     except TrialNotFound:
         raise Problem(404, f"trial {trial_id} does not exist") from None
+    except TooManyViewers as exc:
+        raise Problem(429, str(exc), headers={"Retry-After": "60"}) from None
 
 
 def _ws_user(websocket: WebSocket) -> User | None:
@@ -71,10 +73,11 @@ def build_router() -> APIRouter:
         return RedirectResponse(f"/viewer/{trial_id}/", status_code=307)
 
     @router.get("/viewer/{trial_id}/{path:path}")
-    async def viewer_http(trial_id: IdPath, path: str, request: Request, _user: Viewer):
-        entry = await _entry(request.app, trial_id)
+    async def viewer_http(trial_id: IdPath, path: str, request: Request, user: Viewer):
+        entry = await _entry(request.app, trial_id, user.id)
         url = f"http://127.0.0.1:{entry.port}/{path}"
         headers = {k: v for k, v in request.headers.items() if k.lower() in ("accept", "accept-encoding")}
+        headers[SECRET_HEADER] = VIEW_SECRET
         async with httpx.AsyncClient(timeout=30) as client:
             async with client.stream("GET", url, params=request.query_params, headers=headers) as upstream:
                 html = upstream.headers.get("content-type", "").lower().startswith("text/html")
@@ -102,14 +105,18 @@ def build_router() -> APIRouter:
             await websocket.close(code=1008, reason="log in to open the 3D view")
             return
         try:
-            entry = await asyncio.to_thread(_pool(websocket.app).get, trial_id)
+            entry = await asyncio.to_thread(_pool(websocket.app).get, trial_id, user.id)
         except TrialNotFound:
             await websocket.close(code=1008, reason=f"trial {trial_id} does not exist")
+            return
+        except TooManyViewers as exc:
+            await websocket.close(code=1008, reason=str(exc)[:120])
             return
         wanted = [p for p in websocket.scope.get("subprotocols", []) if p.startswith("viser-v")]
         pool = _pool(websocket.app)
         try:
             upstream = await websockets.connect(f"ws://127.0.0.1:{entry.port}/", subprotocols=wanted or None,
+                                                additional_headers={SECRET_HEADER: VIEW_SECRET},
                                                 max_size=50 * 1024 * 1024, compression=None, open_timeout=10)
         except (OSError, websockets.WebSocketException) as exc:
             log.warning("viewer upstream for trial %s unreachable: %s", trial_id, exc)

@@ -67,6 +67,58 @@ def test_the_viewer_is_served_through_the_backend_port_to_a_session_only(client,
     assert pool.running() == []
 
 
+
+def test_a_view_server_answers_only_the_proxy(client, users, capture_id):
+    """Issue 15: the view servers answered anyone who connected to their loopback ports."""
+    import httpx
+    from websockets.exceptions import InvalidStatus
+    from websockets.sync.client import connect
+
+    from frontend.viewer.pool import SECRET_HEADER, VIEW_SECRET
+
+    _log_in(client)
+    assert client.get(f"/viewer/{capture_id}/").status_code == 200  # through the proxy, with a session
+    port = client.app.state.viewer_pool.peek(capture_id).port
+    direct = httpx.get(f"http://127.0.0.1:{port}/", timeout=10)
+    assert direct.status_code == 403 and "<div id=\"root\">" not in direct.text
+    with pytest.raises(InvalidStatus) as refused:
+        with connect(f"ws://127.0.0.1:{port}/", subprotocols=["viser-v1.1.1"], open_timeout=10) as ws:
+            ws.recv(timeout=5)
+    assert refused.value.response.status_code == 403
+    with connect(f"ws://127.0.0.1:{port}/", subprotocols=["viser-v1.1.1"], open_timeout=10,
+                 additional_headers={SECRET_HEADER: VIEW_SECRET}) as ws:  # what the proxy sends
+        assert len(ws.recv(timeout=10)) > 10
+
+
+def test_the_viewer_page_has_a_strict_csp_with_a_nonce(client, users, capture_id):
+    _log_in(client)
+    page = client.get(f"/viewer/{capture_id}/", headers={"Accept-Encoding": "gzip"})
+    csp = page.headers["content-security-policy"]
+    nonce = re.search(r"'nonce-([^']+)'", csp).group(1)
+    assert "object-src 'none'" in csp and "base-uri 'none'" in csp and "frame-ancestors 'self'" in csp
+    assert "unsafe-inline" not in csp.split("style-src")[0] and "unsafe-eval'" not in csp.replace("wasm-unsafe-eval", "")
+    scripts = re.findall(r"<script[^>]*>", page.text)
+    assert scripts and all(f'nonce="{nonce}"' in s for s in scripts)
+    again = client.get(f"/viewer/{capture_id}/").headers["content-security-policy"]
+    assert nonce not in again  # one nonce per response
+
+
+def test_a_user_may_run_a_bounded_number_of_view_servers(client, users, capture_id, monkeypatch):
+    _log_in(client)
+    pool = client.app.state.viewer_pool
+    monkeypatch.setattr(pool, "max_per_user", 1)
+    assert client.get(f"/viewer/{capture_id}/").status_code == 200
+    sid = client.get("/api/v1/subjects?code=H2", headers=users.h("viewer")).json()["items"][0]["id"]
+    body = client.get(f"/api/v1/trials/{capture_id}/files/H2.c3d", headers=users.h("viewer"))
+    if body.status_code != 200:
+        pytest.fail(f"cannot read the capture back to upload a second trial: {body.status_code}")
+    second = client.post("/api/v1/trials", data={"subject_id": str(sid), "speed_mps": "1.0"}, headers=users.h("clinician"),
+                         files=[("file", ("H2b.c3d", body.content, "application/octet-stream"))]).json()["id"]
+    r = client.get(f"/viewer/{second}/")
+    assert r.status_code == 429 and "3D views open" in r.text
+    assert pool.running() == [capture_id]
+    assert client.get(f"/viewer/{capture_id}/").status_code == 200  # the one already running stays open
+
 def test_viewers_stop_with_the_app(sqlite_lab, users, capture_id, client):
     from backend.app import create_app
 
