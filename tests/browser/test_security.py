@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import re
+import time
 
 import httpx
 import pytest
@@ -150,3 +151,120 @@ def test_templates_have_no_inline_handlers_or_scripts():
         text = path.read_text()
         assert not re.search(r"\bon[a-z]+\s*=\s*[\"']", text), path  # no handler attributes in built HTML
         assert "eval(" not in text and "new Function" not in text, path
+
+
+# --- 10. hostile data everywhere, every page and report, every role ---------------------------------
+
+HOSTILE = ['"><img src=x-img onerror=alert(1)>', "</script><script>alert(2)</script>", "<!--<script>",
+           "javascript:alert(3)", "' onmouseover='alert(4)' x='", "{{7*7}}${7*7}", "\u2028alert(5)\u2029",
+           '<svg onload=alert(6)>', '<a href="x-link">x</a>', "&lt;b&gt;&amp;"]
+ALL = " | ".join(HOSTILE)
+
+
+def _c3d_bytes() -> bytes:
+    import tempfile
+    from pathlib import Path
+
+    from gse.io import write_c3d
+    from gse.synth import demo_subject, synth_walk
+
+    with tempfile.TemporaryDirectory() as d:
+        path = Path(d) / "walk.c3d"
+        write_c3d(synth_walk(demo_subject("H1"), 1.0, 4.0, seed=3), path)
+        return path.read_bytes()
+
+
+def _seed_hostile(lab) -> dict:
+    ids = {}
+    with lab.api("clinician") as api:
+        r = api.post("/subjects", json={"code": "HX1", "group": "amputee", "amputation": "transfemoral",
+                                        "amputated_side": "left", "notes": ALL})
+        assert r.status_code == 201, r.text
+        ids["subject"] = r.json()["id"]
+        r = api.post("/trials", data={"subject_id": str(ids["subject"]), "speed_mps": "1.0", "notes": ALL},
+                     files=[("file", (HOSTILE[0][:40].replace("/", "_") + ".c3d", _c3d_bytes(),
+                                      "application/octet-stream"))])
+        assert r.status_code == 201, r.text
+        ids["trial"] = r.json()["id"]
+        assert api.post("/tokens", json={"name": ALL[:200]}).status_code == 201
+    with lab.api("researcher") as api:
+        sim = {f"hostile_{i}": {"value": [h], "source": h} for i, h in enumerate(HOSTILE)}
+        sim.update({f"text_{i}": {"value": h, "source": "assumed: " + h} for i, h in enumerate(HOSTILE)})
+        r = api.post("/prostheses", json={"slug": "hostile-hip", "name": HOSTILE[0][:120], "component": "hip",
+                                          "manufacturer": ALL[:200], "source": ALL, "sim": sim})
+        assert r.status_code == 201, r.text
+    with lab.api("admin") as api:
+        ok = api.post("/jobs", json={"kind": "noop", "params": {"message": ALL[:1000]}})
+        bad = api.post("/jobs", json={"kind": "noop", "params": {"message": ALL[:1000], "fail": True}})
+        assert ok.status_code == 201 and bad.status_code == 201
+        ids["jobs"] = [ok.json()["id"], bad.json()["id"]]
+        r = api.post("/users", json={"email": "hostile+x@example.org", "role": "viewer",
+                                     "password": "hostile-password-1"})
+        assert r.status_code == 201, r.text
+        deadline = time.monotonic() + 120
+        while any(api.get(f"/jobs/{j}").json()["status"] not in ("succeeded", "failed") for j in ids["jobs"]):
+            assert time.monotonic() < deadline
+            time.sleep(0.5)
+    return ids
+
+
+def _allowed(url: str, base: str) -> bool:
+    if url.startswith(("data:", "blob:")):
+        return True
+    if not url.startswith(base + "/"):
+        return False
+    path = url[len(base):].split("?")[0]
+    return path.startswith(("/static/", "/vendor/", "/api/v1/", "/viewer/", "/favicon")) or path in PAGE_PATHS
+
+
+PAGE_PATHS: set[str] = set()
+
+
+def test_hostile_text_in_every_field_runs_nothing_on_any_page_for_any_role(browser, lab_server, tmp_path):
+    import time as _t
+
+    lab = lab_server
+    ids = _seed_hostile(lab)
+    pages = ["/", "/subjects", f"/subjects/{ids['subject']}", "/prostheses", "/prostheses/hostile-hip",
+             "/prostheses/compare", "/trials", f"/trials/{ids['trial']}", "/jobs", *[f"/jobs/{j}" for j in ids["jobs"]],
+             "/jobs/new", "/jobs/new?kind=simulate&prefill=" + json.dumps({"prosthesis": HOSTILE[1]}),
+             "/models", "/studies", "/account", "/admin/users", "/admin/audit"]
+    PAGE_PATHS.update(p.split("?")[0] for p in pages)
+    for role in ("viewer", "clinician", "researcher", "admin"):
+        ctx, page, seen = watched(browser, lab, role)
+        requests = []
+        page.on("request", lambda r: requests.append(r.url))
+        for path in pages:
+            resp = page.goto(lab.url + path)
+            assert resp.status < 500, (role, path, resp.status)
+            page.wait_for_load_state("load")
+            _t.sleep(0.2)
+            # hover and focus everything once: handlers injected as attributes would fire now
+            page.evaluate("document.querySelectorAll('input, textarea, a, td').forEach(e => { try { e.focus(); "
+                          "e.dispatchEvent(new MouseEvent('mouseover', {bubbles: true})); } catch (x) {} })")
+            assert page.evaluate("window.__csp") == [], (role, path, page.evaluate("window.__csp"))
+            assert page.locator("img[src='x-img'], svg[onload], [onmouseover], [onerror]").count() == 0, (role, path)
+        assert seen["dialogs"] == [], (role, seen["dialogs"])
+        assert seen["console_csp"] == [], (role, seen["console_csp"][:3])
+        assert not [r for r in seen["responses"] if r[0] >= 500], role
+        unexpected = [u for u in requests if not _allowed(u, lab.url)]
+        assert unexpected == [], (role, unexpected[:5])
+        ctx.close()
+    # the downloaded report, opened from a file, offline
+    ctx, page, seen = watched(browser, lab, "clinician")
+    with page.expect_download() as dl:
+        page.goto(f"{lab.url}/trials/{ids['trial']}")
+        page.get_by_role("link", name="Download report (one HTML file)").click()
+    path = tmp_path / "hostile-report.html"
+    dl.value.save_as(path)
+    off = browser.new_context(offline=True)
+    off.add_init_script(WATCH)
+    opage = off.new_page()
+    dialogs = []
+    opage.on("dialog", lambda d: (dialogs.append(d.message), d.dismiss()))
+    opage.goto(path.as_uri())
+    opage.wait_for_timeout(2000)
+    assert dialogs == [] and opage.evaluate("window.__csp") == []
+    assert HOSTILE[2] in opage.inner_text("body") or "HX1" in opage.inner_text("body")
+    off.close()
+    ctx.close()
