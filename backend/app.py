@@ -150,6 +150,7 @@ PROBLEM_STATUSES = {400: "Bad request", 401: "Missing, bad, expired or revoked c
                     403: "Not allowed for this role, or a missing CSRF token", 404: "No such resource",
                     409: "Conflicts with the current state", 413: "Body too large",
                     415: "Unsupported file format", 422: "Invalid request, naming the problem",
+                    429: "Too many failed logins, queued jobs or open 3D views; see Retry-After",
                     503: "A dependency (database, broker, store) is unreachable"}
 
 
