@@ -126,13 +126,20 @@ document.addEventListener('securitypolicyviolation',
 
 
 def csp_violations(page) -> list[str]:
-    """The CSP violations seen so far in the page and all of its frames."""
+    """The CSP violations seen so far in the page and all of its frames.
+
+    One is expected and left out: the viser client (the 3D view, and the snapshot in a report)
+    probes for ``eval`` once; the policy blocks it and the view works without it (its canvas draws
+    and its timeline moves, which the tests check). Only that, only in a viser frame."""
     out = []
     for frame in page.frames:
         try:
-            out += frame.evaluate("window.__csp || []")
+            seen = frame.evaluate("window.__csp || []")
         except Exception:  # a frame that went away
-            pass
+            continue
+        if frame != page.main_frame and ("/viewer/" in frame.url or frame.url == "about:srcdoc"):
+            seen = [v for v in seen if not v.startswith("script-src eval ")]
+        out += seen
     return out
 
 
