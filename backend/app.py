@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import json
 import logging
+import re
+import uuid
 from contextlib import asynccontextmanager
 
-from fastapi import FastAPI
+from fastapi import FastAPI, Request
 from starlette.exceptions import HTTPException as StarletteHTTPException
 
 from backend import errors
@@ -67,20 +70,74 @@ async def _too_large(send, limit: int) -> None:
     await send({"type": "http.response.body", "body": body})
 
 
-class SecurityHeaders:
+_REQUEST_ID = re.compile(r"^[A-Za-z0-9._-]{1,64}$")
+
+
+class ServerErrors:
+    """Every request gets an id (``X-Request-ID``, the client's if it sent a sane one); an
+    unhandled exception becomes a 500 problem+json document naming that id, with the traceback
+    in the log only. The exception is not re-raised, so the server keeps the keep-alive
+    connection open (a re-raised error made uvicorn drop it after a plain-text 500)."""
+
     def __init__(self, app):
         self.app = app
 
     async def __call__(self, scope, receive, send):
         if scope["type"] != "http":
             return await self.app(scope, receive, send)
+        incoming = dict(scope.get("headers") or []).get(b"x-request-id", b"").decode("latin-1")
+        rid = incoming if _REQUEST_ID.match(incoming) else uuid.uuid4().hex
+        scope.setdefault("state", {})["request_id"] = rid
+        started = False
+
+        async def _send(message):
+            nonlocal started
+            if message["type"] == "http.response.start":
+                started = True
+                message["headers"] = [*(message.get("headers") or []), (b"x-request-id", rid.encode())]
+            await send(message)
+
+        try:
+            await self.app(scope, receive, _send)
+        except Exception:
+            log.exception("request %s %s %s failed", rid, scope.get("method"), scope.get("path"))
+            if started:
+                return  # the response is on its way; nothing better can be sent now
+            body = json.dumps({"type": "https://gse-lab.invalid/problems/internal-server-error",
+                               "title": "Internal Server Error", "status": 500,
+                               "detail": f"the lab could not answer this request; quote request id {rid} "
+                                         "to its administrator", "request_id": rid, "errors": []}).encode()
+            await _send({"type": "http.response.start", "status": 500,
+                         "headers": [(b"content-type", b"application/problem+json"),
+                                     (b"content-length", str(len(body)).encode())]})
+            await _send({"type": "http.response.body", "body": body})
+
+
+class SecurityHeaders:
+    """Headers on every response; on every HTML response a strict Content-Security-Policy with a
+    nonce made for that response (templates read it through ``csp_nonce()``). A response that
+    sets its own policy (the 3D viewer) keeps it."""
+
+    def __init__(self, app):
+        self.app = app
+
+    async def __call__(self, scope, receive, send):
+        if scope["type"] != "http":
+            return await self.app(scope, receive, send)
+        from frontend.safety import page_policy, request_nonce
+
+        nonce = request_nonce(scope)
 
         async def _send(message):
             if message["type"] == "http.response.start":
                 hdrs = list(message.get("headers") or [])
-                names = {k.lower() for k, _ in hdrs}
-                for k, v in ((b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"same-origin"),
-                             (b"x-frame-options", b"SAMEORIGIN")):
+                names = {k.lower(): v for k, v in hdrs}
+                extra = [(b"x-content-type-options", b"nosniff"), (b"referrer-policy", b"same-origin"),
+                         (b"x-frame-options", b"SAMEORIGIN")]
+                ctype = names.get(b"content-type", b"").lower()
+                if ctype.startswith(b"text/html") or ctype.startswith(b"application/xhtml"):
+                    extra.append((b"content-security-policy", page_policy(nonce).encode()))
+                for k, v in extra:
                     if k not in names:
                         hdrs.append((k, v))
                 message["headers"] = hdrs
@@ -93,6 +150,7 @@ PROBLEM_STATUSES = {400: "Bad request", 401: "Missing, bad, expired or revoked c
                     403: "Not allowed for this role, or a missing CSRF token", 404: "No such resource",
                     409: "Conflicts with the current state", 413: "Body too large",
                     415: "Unsupported file format", 422: "Invalid request, naming the problem",
+                    429: "Too many failed logins, queued jobs or open 3D views; see Retry-After",
                     503: "A dependency (database, broker, store) is unreachable"}
 
 
@@ -137,16 +195,25 @@ def _offline_docs(app: FastAPI) -> None:
     app.mount("/docs-assets", StaticFiles(directory=swagger_ui_bundle.swagger_ui_path), name="docs-assets")
 
     @app.get("/docs", include_in_schema=False)
-    async def docs():
-        return get_swagger_ui_html(openapi_url="/openapi.json", title="GSE Lab API",
+    async def docs(request: Request):
+        from fastapi.responses import HTMLResponse
+
+        from frontend.safety import add_nonce_to_scripts, request_nonce
+
+        page = get_swagger_ui_html(openapi_url="/openapi.json", title="GSE Lab API",
                                    swagger_js_url="/docs-assets/swagger-ui-bundle.js",
                                    swagger_css_url="/docs-assets/swagger-ui.css",
                                    swagger_favicon_url="/docs-assets/favicon-32x32.png")
+        # its one inline script (the set-up) runs with this response's CSP nonce
+        return HTMLResponse(add_nonce_to_scripts(page.body.decode(), request_nonce(request)))
 
 
 def create_app() -> FastAPI:
     settings = get_settings()
     settings.ensure_data_dir()
+    from backend.auth import login_throttle
+
+    login_throttle.clear()  # failed-login counts belong to one running server
 
     @asynccontextmanager
     async def lifespan(app: FastAPI):
@@ -180,6 +247,7 @@ def create_app() -> FastAPI:
         install_frontend = None
     if install_frontend is not None:
         install_frontend(app)
+    app.add_middleware(ServerErrors)  # innermost: its 500s get the headers below too
     app.add_middleware(BodyLimit)
     app.add_middleware(SecurityHeaders)
     app.openapi = _problem_openapi(app)

@@ -38,11 +38,13 @@ class Settings(BaseSettings):
     job_heartbeat_s: float = 5.0
     job_stale_after_s: float = 30.0  # a running job whose heartbeat is older is taken as lost
     job_max_attempts: int = 3
+    max_queued_jobs_per_user: int = 1000  # jobs one user may have waiting (429 past it)
     reaper_interval_s: float = 10.0
     broker_visibility_timeout_s: int = 6 * 3600  # above the longest job (Redis re-delivery)
 
     # Viewer
     viewer_idle_s: float = 600.0
+    viewer_max_per_user: int = 4  # 3D view servers one user may have running at once
 
     log_level: str = "info"
 
@@ -64,7 +66,17 @@ class Settings(BaseSettings):
         return int(self.upload_limit_mb * 1024 * 1024)
 
     def ensure_data_dir(self) -> None:
-        self.data_dir.mkdir(parents=True, exist_ok=True)
+        """The data folder, readable by the lab's own account only (0700), and files this process
+        creates from now on 0600 (umask 077): the database, its WAL, the broker's file and the
+        stored artifacts hold session and CSRF tokens and subjects' data."""
+        import os
+
+        os.umask(0o077)
+        self.data_dir.mkdir(parents=True, exist_ok=True, mode=0o700)
+        try:
+            self.data_dir.chmod(0o700)
+        except OSError:  # not ours to change (a mounted volume): leave it
+            pass
 
     def resolved_secret_key(self) -> str:
         if self.secret_key:

@@ -18,15 +18,15 @@ from fastapi.templating import Jinja2Templates
 from sqlalchemy import func, select
 from sqlalchemy.orm import selectinload
 
-from backend.auth import SESSION_COOKIE, SessionDep, audit, clear_session_cookies, end_session, \
-    set_session_cookies, start_session, verify_password
+from backend.auth import SESSION_COOKIE, SessionDep, audit, check_login, clear_session_cookies, end_session, \
+    set_session_cookies, start_session
 from backend.db.models import Benchmark, Job, Prosthesis, Subject, TrainedModel, Trial, User
 from backend.errors import Problem
 from backend.routers.common import IdPath, ReleasingRoute
 from backend.routers.models import model_document
 from backend.services import jobs as job_service
 from backend.services.trials import trial_document
-from frontend import data, panels
+from frontend import data, panels, safety
 from frontend.session import PageViewer, safe_next
 
 HERE = Path(__file__).resolve().parent
@@ -69,11 +69,6 @@ def _when(v: Any) -> str:
     return v.strftime("%Y-%m-%d %H:%M")
 
 
-def _json_script(obj: Any) -> str:
-    text = obj if isinstance(obj, str) else json.dumps(obj, default=str)
-    return text.replace("</", "<\\/")
-
-
 def _pval(v: Any) -> str:
     if v is None:
         return "–"
@@ -112,7 +107,9 @@ templates.env.filters["param_value"] = _param_value
 templates.env.globals["param_label"] = lambda k: PARAM_LABELS.get(k, k.replace("_", " ").capitalize())
 templates.env.globals["kind_title"] = lambda k: KIND_TITLES.get(k, k)
 templates.env.filters["when"] = _when
-templates.env.filters["json_script"] = _json_script
+templates.env.filters["json_script"] = safety.json_script  # the only way to put JSON in a <script>
+templates.env.filters["tojson"] = safety.json_text  # a plain string: autoescaped in attributes and text
+templates.env.globals["csp_nonce"] = safety.template_nonce
 templates.env.globals["controller_name"] = data.controller_name
 templates.env.globals["parameter_label"] = lambda p: data.PARAMETER_LABELS.get(p, p)
 
@@ -131,22 +128,43 @@ def _trial(db, trial_id: int) -> Trial:
 
 # --- login / logout -----------------------------------------------------------------------------
 
+LOGIN_CSRF_COOKIE = "gse_login_csrf"
+
+
+def _login_form(request: Request, status_code: int = 200, headers=None, **ctx) -> HTMLResponse:
+    """The login page with a fresh login-CSRF token, in the form and in a SameSite=Strict cookie
+    (double submit): another site cannot log a browser in to an account of its choosing."""
+    import secrets
+
+    token = secrets.token_urlsafe(24)
+    resp = templates.TemplateResponse(request, "login.html", {"viewer": None, "error": None, "login_csrf": token, **ctx},
+                                      status_code=status_code, headers=headers)
+    resp.set_cookie(LOGIN_CSRF_COOKIE, token, httponly=True, samesite="strict", path="/login", max_age=3600,
+                    secure=request.url.scheme == "https")
+    return resp
+
+
 @router.get("/login")
 def login_page(request: Request, next: str = ""):
-    return templates.TemplateResponse(request, "login.html", {"viewer": None, "next": safe_next(next), "error": None})
+    return _login_form(request, next=safe_next(next))
 
 
 @router.post("/login")
 def login_submit(request: Request, db: SessionDep, email: Annotated[str, Form(max_length=320)],
-                 password: Annotated[str, Form(max_length=1000)], next: Annotated[str, Form(max_length=2000)] = "/"):
-    email = email.strip().lower()
-    user = db.scalar(select(User).where(User.email == email))
-    if user is None or not user.active or not verify_password(user.password_hash, password):
-        audit(db, user, "login_failed", "user", user.id if user else "", {"email": email, "via": "dashboard"}, request)
-        db.commit()
-        return templates.TemplateResponse(request, "login.html",
-                                          {"viewer": None, "next": safe_next(next), "error": "Wrong e-mail or password.",
-                                           "email": email}, status_code=401)
+                 password: Annotated[str, Form(max_length=1000)], next: Annotated[str, Form(max_length=2000)] = "/",
+                 login_csrf: Annotated[str, Form(max_length=200)] = ""):
+    import hmac
+
+    cookie = request.cookies.get(LOGIN_CSRF_COOKIE, "")
+    if not login_csrf or not cookie or not hmac.compare_digest(login_csrf, cookie):
+        return _login_form(request, status_code=403, next=safe_next(next), email=email.strip().lower(),
+                           error="The login form had expired or came from another site; please log in again.")
+    try:
+        user = check_login(db, request, email, password, via="dashboard")
+    except Problem as exc:
+        text = "Wrong e-mail or password." if exc.status == 401 else f"Too many failed logins: {exc.detail}."
+        return _login_form(request, status_code=exc.status, headers=exc.headers, next=safe_next(next), error=text,
+                           email=email.strip().lower())
     raw, csrf = start_session(db, user)
     audit(db, user, "login", "user", user.id, {"via": "dashboard"}, request)
     db.commit()
@@ -336,7 +354,7 @@ def trials_page(request: Request, db: SessionDep, viewer: PageViewer,
                 source: Annotated[str, Query(max_length=20)] = "",
                 controller: Annotated[str, Query(max_length=20)] = "",
                 speed_mps: Annotated[str, Query(max_length=12)] = "",
-                offset: Annotated[int, Query(ge=0)] = 0):
+                offset: Annotated[int, Query(ge=0, le=2_147_483_647)] = 0):
     stmt = (select(Trial).options(selectinload(Trial.files), selectinload(Trial.streams), selectinload(Trial.subject),
                                   selectinload(Trial.prosthesis)).order_by(Trial.id.desc()))
     filters = {"subject_id": subject_id, "prosthesis": prosthesis, "source": source, "controller": controller,
@@ -446,7 +464,7 @@ def _kinds_for(viewer) -> list[dict]:
 @router.get("/jobs")
 def jobs_page(request: Request, db: SessionDep, viewer: PageViewer,
               status: Annotated[str, Query(max_length=20)] = "", kind: Annotated[str, Query(max_length=32)] = "",
-              offset: Annotated[int, Query(ge=0)] = 0):
+              offset: Annotated[int, Query(ge=0, le=2_147_483_647)] = 0):
     stmt = select(Job).where(Job.parent_id.is_(None)).order_by(Job.id.desc())
     if status in STATUS_LABEL:
         stmt = stmt.where(Job.status == status)

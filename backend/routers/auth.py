@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from fastapi import APIRouter, Request, Response
-from sqlalchemy import select
+from sqlalchemy import func, select
 
 from backend.auth import (
     SESSION_COOKIE,
@@ -11,6 +11,7 @@ from backend.auth import (
     CurrentUser,
     SessionDep,
     audit,
+    check_login,
     clear_session_cookies,
     create_user,
     end_session,
@@ -43,13 +44,7 @@ router = APIRouter(route_class=ReleasingRoute, tags=["auth"])
 
 
 def _check_login(db, request: Request, email: str, password: str) -> User:
-    email = email.strip().lower()
-    user = db.scalar(select(User).where(User.email == email))
-    if user is None or not user.active or not verify_password(user.password_hash, password):
-        audit(db, user, "login_failed", "user", user.id if user else "", {"email": email}, request)
-        db.commit()
-        raise Problem(401, "wrong e-mail or password")
-    return user
+    return check_login(db, request, email, password, via="api")
 
 
 @router.post("/auth/login", response_model=LoginOut, summary="Log in (sets the browser session cookie)")
@@ -138,6 +133,14 @@ def update_user(user_id: IdPath, body: UserUpdate, request: Request, db: Session
         raise not_found("user", user_id)
     # null means "leave as it is" (none of these fields may be emptied)
     changes = {k: v for k, v in body.model_dump(exclude_unset=True).items() if v is not None}
+    demoted = changes.get("role", user.role) != "admin" or changes.get("active", user.active) is False
+    if user.role == "admin" and user.active and demoted:
+        others = db.scalar(select(func.count()).select_from(User).where(
+            User.role == "admin", User.active.is_(True), User.id != user.id)) or 0
+        if others == 0:
+            raise Problem(409, f"{user.email} is the last active admin; make another user admin first",
+                          errors=[{"loc": ["body", "role" if "role" in changes else "active"],
+                                   "msg": "the lab needs an active admin"}])
     if "password" in changes:
         ended = set_password(db, user, changes.pop("password"))
         changes["password"] = "reset"

@@ -10,6 +10,7 @@ same "viewer or higher" rule as reading the trial through the API.
 from __future__ import annotations
 
 import asyncio
+import gzip
 import logging
 
 import httpx
@@ -23,7 +24,8 @@ from backend.db.models import User
 from backend.db.session import session_scope
 from backend.errors import Problem
 from backend.routers.common import IdPath, ReleasingRoute
-from frontend.viewer.pool import TrialNotFound, ViewerPool
+from frontend.safety import add_nonce_to_scripts, request_nonce, viewer_policy
+from frontend.viewer.pool import SECRET_HEADER, VIEW_SECRET, TooManyViewers, TrialNotFound, ViewerPool
 
 log = logging.getLogger("gse.viewer")
 
@@ -34,11 +36,13 @@ def _pool(app) -> ViewerPool:
     return app.state.viewer_pool
 
 
-async def _entry(request_app, trial_id: int):
+async def _entry(request_app, trial_id: int, user_id: int | None = None):
     try:
-        return await asyncio.to_thread(_pool(request_app).get, trial_id)
+        return await asyncio.to_thread(_pool(request_app).get, trial_id, user_id)
     except TrialNotFound:
         raise Problem(404, f"trial {trial_id} does not exist") from None
+    except TooManyViewers as exc:
+        raise Problem(429, str(exc), headers={"Retry-After": "60"}) from None
 
 
 def _ws_user(websocket: WebSocket) -> User | None:
@@ -69,15 +73,28 @@ def build_router() -> APIRouter:
         return RedirectResponse(f"/viewer/{trial_id}/", status_code=307)
 
     @router.get("/viewer/{trial_id}/{path:path}")
-    async def viewer_http(trial_id: IdPath, path: str, request: Request, _user: Viewer):
-        entry = await _entry(request.app, trial_id)
+    async def viewer_http(trial_id: IdPath, path: str, request: Request, user: Viewer):
+        entry = await _entry(request.app, trial_id, user.id)
         url = f"http://127.0.0.1:{entry.port}/{path}"
         headers = {k: v for k, v in request.headers.items() if k.lower() in ("accept", "accept-encoding")}
+        headers[SECRET_HEADER] = VIEW_SECRET
         async with httpx.AsyncClient(timeout=30) as client:
             async with client.stream("GET", url, params=request.query_params, headers=headers) as upstream:
-                body = b"".join([chunk async for chunk in upstream.aiter_raw()])  # still compressed, as sent
+                html = upstream.headers.get("content-type", "").lower().startswith("text/html")
+                if html:  # decoded, to give its scripts this response's nonce
+                    body = b"".join([chunk async for chunk in upstream.aiter_bytes()])
+                else:
+                    body = b"".join([chunk async for chunk in upstream.aiter_raw()])  # still compressed, as sent
         out = {k: v for k, v in upstream.headers.items() if k.lower() not in HOP_BY_HOP}
         out["cache-control"] = "no-store"
+        if html:
+            nonce = request_nonce(request)
+            body = add_nonce_to_scripts(body.decode("utf-8"), nonce).encode("utf-8")
+            out = {k: v for k, v in out.items() if k.lower() != "content-encoding"}
+            if "gzip" in request.headers.get("accept-encoding", ""):
+                body = gzip.compress(body, compresslevel=5)
+                out["content-encoding"] = "gzip"
+            out["content-security-policy"] = viewer_policy(nonce)
         return Response(body, status_code=upstream.status_code, headers=out)
 
     @router.websocket("/viewer/{trial_id}")
@@ -88,14 +105,18 @@ def build_router() -> APIRouter:
             await websocket.close(code=1008, reason="log in to open the 3D view")
             return
         try:
-            entry = await asyncio.to_thread(_pool(websocket.app).get, trial_id)
+            entry = await asyncio.to_thread(_pool(websocket.app).get, trial_id, user.id)
         except TrialNotFound:
             await websocket.close(code=1008, reason=f"trial {trial_id} does not exist")
+            return
+        except TooManyViewers as exc:
+            await websocket.close(code=1008, reason=str(exc)[:120])
             return
         wanted = [p for p in websocket.scope.get("subprotocols", []) if p.startswith("viser-v")]
         pool = _pool(websocket.app)
         try:
             upstream = await websockets.connect(f"ws://127.0.0.1:{entry.port}/", subprotocols=wanted or None,
+                                                additional_headers={SECRET_HEADER: VIEW_SECRET},
                                                 max_size=50 * 1024 * 1024, compression=None, open_timeout=10)
         except (OSError, websockets.WebSocketException) as exc:
             log.warning("viewer upstream for trial %s unreachable: %s", trial_id, exc)

@@ -117,9 +117,36 @@ class LabServer:
                 pass
 
 
+# Records every Content-Security-Policy violation of every frame, before the page's scripts run.
+CSP_WATCH = """
+window.__csp = [];
+document.addEventListener('securitypolicyviolation',
+  e => window.__csp.push(e.violatedDirective + ' ' + e.blockedURI + ' ' + (e.sourceFile || '') + ':' + e.lineNumber));
+"""
+
+
+def csp_violations(page) -> list[str]:
+    """The CSP violations seen so far in the page and all of its frames.
+
+    One is expected and left out: the viser client (the 3D view, and the snapshot in a report)
+    probes for ``eval`` once; the policy blocks it and the view works without it (its canvas draws
+    and its timeline moves, which the tests check). Only that, only in a viser frame."""
+    out = []
+    for frame in page.frames:
+        try:
+            seen = frame.evaluate("window.__csp || []")
+        except Exception:  # a frame that went away
+            continue
+        if frame != page.main_frame and ("/viewer/" in frame.url or frame.url == "about:srcdoc"):
+            seen = [v for v in seen if not v.startswith("script-src eval ")]
+        out += seen
+    return out
+
+
 def log_in(browser, server: LabServer, role: str):
     """A fresh browser context logged in as ``role``; returns (context, page)."""
     ctx = browser.new_context(viewport={"width": 1280, "height": 900})
+    ctx.add_init_script(CSP_WATCH)
     ctx.set_default_timeout(30_000)
     page = ctx.new_page()
     page.goto(server.url + "/login")
