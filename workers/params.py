@@ -78,6 +78,23 @@ register(JobKind("import", "short", ImportParams, "workers.kinds.importer:run", 
 # --- simulate and study ----------------------------------------------------------------------
 
 HDPS = ["otto-7e7", "helix-3d", "rcm-hdp"]
+AnnPart = Literal["network", "observer", "force_feedforward"]
+ANN_PART_NAMES = ("network", "observer", "force_feedforward")
+
+
+def _unique_parts(parts):
+    if parts is not None and len(set(parts)) != len(parts):
+        raise ValueError(f"ann_parts must not repeat a part (got {parts})")
+    return parts
+
+
+def _finite_overrides(overrides: dict[str, float]) -> dict[str, float]:
+    import math
+
+    bad = [k for k, v in overrides.items() if not math.isfinite(v)]
+    if bad:
+        raise ValueError(f"rig_overrides must be finite numbers ({', '.join(bad)})")
+    return overrides
 
 
 class SimulateParams(Params):
@@ -92,6 +109,46 @@ class SimulateParams(Params):
     knee_free: bool = Field(default=False, description="free 3R60 knee instead of the tests' fixed knee")
     leg_length_m: float | None = Field(default=None, gt=0.5, lt=1.3,
                                        description="sensor face to sole (default: sized from the replayed capture)")
+    ann_parts: list[AnnPart] | None = Field(default=None, max_length=3,
+                                            description="ANN parts switched on: network (RBF term), observer "
+                                                        "(disturbance observer), force_feedforward (τ_HDP); "
+                                                        "default all three")
+    rig_overrides: dict[str, float] = Field(default_factory=dict, max_length=50,
+                                            description="uncertain rig/leg parameters (gse.sim.uncertain_parameters) "
+                                                        "set within their stated ranges")
+
+    @model_validator(mode="after")
+    def _parts(self):
+        _unique_parts(self.ann_parts)
+        _finite_overrides(self.rig_overrides)
+        if self.ann_parts is not None and self.controller != "ann":
+            raise ValueError("ann_parts applies to controller 'ann' only")
+        return self
+
+
+class BatchVariant(Params):
+    controller: Literal["position", "ann"] = "ann"
+    ann_parts: list[AnnPart] | None = Field(default=None, max_length=3)
+    rig_overrides: dict[str, float] = Field(default_factory=dict, max_length=50)
+    draw: int | None = Field(default=None, ge=0, le=1_000_000, description="sensitivity draw index (None: nominal)")
+
+    @model_validator(mode="after")
+    def _parts(self):
+        _unique_parts(self.ann_parts)
+        _finite_overrides(self.rig_overrides)
+        return self
+
+
+class SimulateBatchParams(Params):
+    subject: str = Field(min_length=1, max_length=32)
+    prosthesis: str = Field(default="otto-7e7", min_length=1, max_length=64)
+    speed_mps: float = Field(default=1.0, ge=0.1, le=2.5)
+    duration_s: float = Field(default=25.0, ge=5.0, le=600.0)
+    seed: int = Field(default=0, ge=0, le=2**31 - 1)
+    leg_length_m: float | None = Field(default=None, gt=0.5, lt=1.3)
+    variants: list[BatchVariant] = Field(min_length=1, max_length=1000,
+                                         description="runs of this prosthesis and speed: controller, ANN parts, "
+                                                     "rig overrides")
 
 
 def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], field: str) -> None:
@@ -129,6 +186,19 @@ register(JobKind("simulate", "long", SimulateParams, "workers.kinds.simulate:run
                  description="The PTSR replays a subject's pelvic trajectory dragging a hip prosthesis on a treadmill.",
                  check=_check_simulate))
 
+register(JobKind("simulate_batch", "long", SimulateBatchParams, "workers.kinds.simulate:run_batch",
+                 min_role="clinician",
+                 description="Several runs of one prosthesis and speed (a study's ablation or sensitivity draws); "
+                             "compact metrics only, no trials stored.",
+                 check=lambda db, p: _check_subject_prosthesis(db, p.subject, [p.prosthesis], "prosthesis")))
+
+
+class SensitivityOption(Params):
+    samples: int = Field(ge=1, le=2000, description="draws of the uncertain rig parameters")
+    method: Literal["lhs", "sobol"] = Field(default="lhs", description="Latin hypercube or scrambled Sobol")
+    seed: int | None = Field(default=None, ge=0, le=2**31 - 1, description="seed of the draws (default: the study's)")
+    batch_size: int = Field(default=25, ge=1, le=1000, description="runs per child job")
+
 
 class StudyParams(Params):
     subject: str = Field(min_length=1, max_length=32)
@@ -139,9 +209,17 @@ class StudyParams(Params):
     seed: int = Field(default=0, ge=0, le=2**31 - 1)
     leg_length_m: float | None = Field(default=None, gt=0.5, lt=1.3,
                                        description="one leg for every run (default: sized from the 1.0 m/s capture)")
+    ann_parts: list[AnnPart] | None = Field(default=None, max_length=3,
+                                            description="ANN parts of the grid's ANN runs (default all three)")
+    ablation: bool = Field(default=False, description="add ANN runs with each part alone and in pairs (network, "
+                                                      "observer, force_feedforward) and their error reductions")
+    sensitivity: SensitivityOption | None = Field(default=None, description='rerun the grid with the uncertain rig '
+                                                  'parameters drawn within their ranges, e.g. {"samples": 200}, '
+                                                  'and rank the prostheses')
 
     @model_validator(mode="after")
     def _ranges(self):
+        _unique_parts(self.ann_parts)
         bad = [v for v in self.speeds_mps if not 0.1 <= v <= 2.5]
         if bad:
             raise ValueError(f"speeds_mps must lie in 0.1–2.5 m/s (got {bad})")

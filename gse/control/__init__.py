@@ -5,7 +5,8 @@ direct-position-control baseline (the same law with network, observer and τ_HDP
     ann = AdaptiveNNController(observer_gain_per_s=5.0)
 """
 
-from gse.control._controllers import (CONTROLLER_CHOICES, AdaptiveNNController, PositionController,
-                                      controller_from_name)
+from gse.control._controllers import (ANN_PARTS, CONTROLLER_CHOICES, AdaptiveNNController, PositionController,
+                                      ann_parts_tuple, controller_from_name)
 
-__all__ = ["CONTROLLER_CHOICES", "AdaptiveNNController", "PositionController", "controller_from_name"]
+__all__ = ["ANN_PARTS", "CONTROLLER_CHOICES", "AdaptiveNNController", "PositionController", "ann_parts_tuple",
+           "controller_from_name"]

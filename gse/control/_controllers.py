@@ -123,6 +123,17 @@ class AdaptiveNNController(PositionController):
     def uses_hdp_torque(self):
         return self.use_hdp_torque
 
+    @property
+    def parts(self) -> list[str]:
+        """The ANN parts switched on (names of ANN_PARTS)."""
+        on = {"network": self.use_network, "observer": self.use_observer, "force_feedforward": self.use_hdp_torque}
+        return [k for k in ("network", "observer", "force_feedforward") if on[k]]
+
+    def describe(self) -> dict:
+        d = super().describe()
+        d["parts"] = self.parts
+        return d
+
     def kernel_parameters(self, torque_limit_nm, payload_mass_kg, payload_com_m, dt_s, inv2b2=0.0):
         cp = super().kernel_parameters(torque_limit_nm, payload_mass_kg, payload_com_m, dt_s, inv2b2)
         cp[law.CP_GAMMA:law.CP_GAMMA + 6] = self.gamma
@@ -161,12 +172,40 @@ def _alpha(fc_hz: float, dt: float) -> float:
     return dt / (rc + dt)
 
 
-def controller_from_name(name) -> PositionController:
-    """'position' | 'ann' | a controller description → a controller description."""
+ANN_PARTS = ("network", "observer", "force_feedforward")
+"""The ANN's three parts: the RBF term κ̂ᵀψ(Z) (eqs. 13–15), the disturbance observer τ̂_d (eqs. 17–22)
+and the force feed-forward τ_HDP (eq. 12)."""
+
+
+def ann_parts_tuple(parts) -> tuple[str, ...]:
+    """A subset of :data:`ANN_PARTS` in canonical order (None: all three); a clear error otherwise."""
+    if parts is None:
+        return ANN_PARTS
+    if isinstance(parts, str):
+        parts = [parts]
+    parts = list(parts)
+    unknown = [x for x in parts if x not in ANN_PARTS]
+    if unknown:
+        raise ValueError(f"unknown ANN part(s) {unknown} (use a subset of {', '.join(ANN_PARTS)})")
+    if len(set(parts)) != len(parts):
+        raise ValueError(f"ann_parts repeats a part: {parts}")
+    return tuple(x for x in ANN_PARTS if x in parts)
+
+
+def controller_from_name(name, ann_parts=None) -> PositionController:
+    """'position' | 'ann' | a controller description → a controller description. ``ann_parts``
+    (a subset of :data:`ANN_PARTS`, default all three) switches the ANN's parts on; with none of
+    them the ANN is the position controller's law."""
     if isinstance(name, PositionController):
+        if ann_parts is not None:
+            raise ValueError("ann_parts applies to controller 'ann' by name, not to a given description")
         return name
     if name == "position":
+        if ann_parts is not None and tuple(ann_parts) != ANN_PARTS:
+            raise ValueError("ann_parts applies to the ANN controller only")
         return PositionController()
     if name == "ann":
-        return AdaptiveNNController()
+        parts = ann_parts_tuple(ann_parts)
+        return AdaptiveNNController(use_network="network" in parts, use_observer="observer" in parts,
+                                    use_hdp_torque="force_feedforward" in parts)
     raise ValueError(f"unknown controller {name!r} (use 'position' or 'ann')")

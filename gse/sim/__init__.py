@@ -17,6 +17,8 @@ from gse.sim._trajectory import JointReference, PelvicTrajectory, joint_referenc
 from gse.sim._run import SimulationCancelled, SimulationRun, StepDisturbance, default_leg_length_m, simulate
 from gse.sim._metrics import ReferenceGait
 from gse.sim._study import study_tables
+from gse.sim._uncertainty import draw_rig_overrides, uncertain_parameters
 
 __all__ = ["JointReference", "PelvicTrajectory", "ReferenceGait", "SIM_ASSUMPTIONS", "SimulationCancelled",
-           "SimulationRun", "StepDisturbance", "assumptions", "default_leg_length_m", "joint_reference", "simulate", "study_tables"]
+           "SimulationRun", "StepDisturbance", "assumptions", "default_leg_length_m", "draw_rig_overrides", "joint_reference", "simulate", "study_tables",
+           "uncertain_parameters"]

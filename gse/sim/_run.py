@@ -19,6 +19,7 @@ from gse.robot import PTSR
 from gse.sim import _kernels as K
 from gse.sim._assumptions import assumptions, value
 from gse.sim._plant import Plant, build_plant
+from gse.sim._uncertainty import apply_to_plant_parameters, build_value, check_overrides
 from gse.sim._trajectory import JointReference, PelvicTrajectory, joint_reference, replay
 
 
@@ -76,8 +77,11 @@ def default_leg_length_m(trajectory, duration_s: float = 25.0) -> float | None:
 
 def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: float, seed: int,
             subject_mass_kg: float, *, knee=None, foot=None, knee_free=None, disturbance=None,
-            preload_m=None, leg_length_m=None) -> tuple[_Loop, JointReference, Any]:
-    """Validate the request and build plant, reference, controller arrays (no stepping)."""
+            preload_m=None, leg_length_m=None, ann_parts=None, rig_overrides=None,
+            reference_cache: dict | None = None) -> tuple[_Loop, JointReference, Any]:
+    """Validate the request and build plant, reference, controller arrays (no stepping).
+    ``reference_cache``: a dict the caller keeps across runs of one trajectory; the joint
+    reference (the robot's inverse kinematics) is reused when the plant's base and home pose match."""
     if isinstance(prosthesis, str):
         prosthesis = catalogue_entry(prosthesis)
     lo, hi = value("speed_range_mps")
@@ -96,7 +100,11 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
     if not isinstance(trajectory, PelvicTrajectory):
         raise ValueError("trajectory must be a PelvicTrajectory or a Recording with a pelvis_position stream")
     trajectory.strides()  # fails at once for a trajectory without gait
-    ctrl = controller_from_name(controller)
+    try:
+        ctrl = controller_from_name(controller, ann_parts)
+    except ValueError as exc:
+        raise SimulationError(str(exc)) from None
+    overrides = check_overrides(rig_overrides)
     knee = catalogue_entry("ottobock-3r60") if knee is None else knee
     foot = catalogue_entry("ottobock-1c10") if foot is None else foot
     robot = PTSR()
@@ -116,14 +124,23 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
         leg_len = zmean + rp.stance_height_m - robot.sensor_thickness_m if absolute else None
     leg = build_leg(prosthesis, knee, foot, leg_length_m=leg_len, knee_free=knee_free)
     plant = build_plant(robot, leg, speed_mps=speed_mps, preload_m=preload,
-                        mass_scale=value("plant_mass_scale"), viscous=value("robot_viscous_friction_nms_per_rad"),
+                        mass_scale=build_value(overrides, "mass_scale", value("plant_mass_scale")),
+                        viscous=value("robot_viscous_friction_nms_per_rad"),
                         coulomb=value("robot_coulomb_friction_nm"), physics_dt_s=dtp,
                         stance_height_m=rp.stance_height_m if absolute else 0.0,
                         noise_sd=(value("encoder_noise_rad"), value("velocity_noise_rad_s"), value("force_noise_n"),
                                   value("torque_noise_nm")),
                         flange_home_z_m=zmean - preload if absolute else None)
-    ref = joint_reference(trajectory, robot, plant.base_pos_m, plant.q_home, duration_s, dt_s=dtc,
-                          lead_in_s=value("lead_in_s"), lift_m=value("lift_m"), replayed=rp)
+    apply_to_plant_parameters(plant.pp, overrides)
+    key = (id(trajectory), float(duration_s), tuple(np.round(plant.base_pos_m, 12)), tuple(np.round(plant.q_home, 12)))
+    hit = reference_cache.get(key) if reference_cache is not None else None
+    if hit is not None and hit[0] is trajectory:  # the cache holds the trajectory, so its id is not reused
+        ref = hit[1]
+    else:
+        ref = joint_reference(trajectory, robot, plant.base_pos_m, plant.q_home, duration_s, dt_s=dtc,
+                              lead_in_s=value("lead_in_s"), lift_m=value("lift_m"), replayed=rp)
+        if reference_cache is not None:
+            reference_cache[key] = (trajectory, ref)
     hs = ref.heel_strikes_s
     first = hs[hs >= ref.lead_in_s]
     if len(first) < 2:
@@ -179,7 +196,8 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
              subject_mass_kg: float, reference=None, progress: Callable | None = None,
              should_stop: Callable | None = None, *, knee=None, foot=None, knee_free: bool | None = None,
              disturbance: StepDisturbance | None = None, preload_m: float | None = None,
-             leg_length_m: float | None = None) -> SimulationRun:
+             leg_length_m: float | None = None, ann_parts=None, rig_overrides: dict[str, float] | None = None,
+             reference_cache: dict | None = None) -> SimulationRun:
     """Simulate one GSE test run and evaluate it.
 
     ``trajectory``: PelvicTrajectory (or a Recording with pelvis streams); ``prosthesis``: a
@@ -191,13 +209,17 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
     sole) fixes the leg, as the paper's tests did across speeds; by default it is sized from the
     capture (gse.sim._assumptions.MODELLING['leg_sizing']). ``preload_m`` lowers the robot's
     replay of the pelvis height (negative: the sole clears the belt at mid-stance).
+    ``ann_parts``: the ANN's parts switched on (subset of gse.control.ANN_PARTS; default all).
+    ``rig_overrides``: {name: value} of gse.sim.uncertain_parameters(), within their ranges.
+    ``reference_cache``: for batches of runs of one trajectory (see :func:`prepare`).
     """
     from gse.sim._metrics import evaluate
 
     wall0 = time.perf_counter()
     lp, ref, (prosthesis, ctrl, trajectory, knee, foot) = prepare(
         trajectory, prosthesis, speed_mps, controller, duration_s, seed, subject_mass_kg, knee=knee, foot=foot,
-        knee_free=knee_free, disturbance=disturbance, preload_m=preload_m, leg_length_m=leg_length_m)
+        knee_free=knee_free, disturbance=disturbance, preload_m=preload_m, leg_length_m=leg_length_m,
+        ann_parts=ann_parts, rig_overrides=rig_overrides, reference_cache=reference_cache)
     run_loop(lp, progress, should_stop)
     wall = time.perf_counter() - wall0
     if progress is not None:
@@ -206,4 +228,8 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
                                   seed=seed, subject_mass_kg=subject_mass_kg, reference=reference,
                                   wall_time_s=wall, assumptions=assumptions(prosthesis))
     metrics["code_version"] = gse.code_version()
+    if ctrl.name == "ann":
+        metrics["ann_parts"] = ctrl.parts
+    if rig_overrides:
+        metrics["rig_overrides"] = check_overrides(rig_overrides)
     return SimulationRun(metrics, recording, ref, lp.rec, lp.kappa.copy())

@@ -58,3 +58,133 @@ def study_tables(runs: list[dict]) -> dict:
         for e in r.get("symmetry", []):
             symmetry.append({"prosthesis": p, "speed_mps": s, "controller": c, **e})
     return {"reductions": reductions, "interface_table": interface, "symmetry_table": symmetry}
+
+
+# --- compact runs, ablation and robust ranking -------------------------------------------------
+
+def compact_metrics(metrics: dict) -> dict:
+    """What a study needs of one run for its ablation and ranking (not its streams): tracking RMSE per
+    axis, mean interface fz, GRF peak, stance and the mean SI per parameter."""
+    tr = metrics["tracking"]
+    return {"position_rmse_m": dict(tr["position_rmse_m"]), "velocity_rmse_mps": dict(tr["velocity_rmse_mps"]),
+            "interface_fz_n": float(metrics["interface"]["mean"]["fz_n"]),
+            "grf_peak_n": float(metrics["grf"]["peak_n"]), "stance_percent": metrics.get("stance_percent"),
+            "si_percent": {e["parameter"]: e.get("si_percent_mean") for e in metrics.get("symmetry", [])}}
+
+
+def _pct(run: dict, base: dict, key: str) -> dict:
+    return {a: 100.0 * (1 - run[key][a] / base[key][a]) for a in AXES}
+
+
+def ablation_table(baselines: dict, full: dict, parts_runs: list[dict]) -> list[dict]:
+    """Error reduction of the ANN with some of its parts against direct position control.
+
+    ``baselines``/``full``: {(prosthesis, speed): compact position run / compact full-ANN run};
+    ``parts_runs``: compact ANN runs with ``prosthesis``, ``speed_mps`` and ``ann_parts``. One row
+    per (prosthesis, speed, parts), the full ANN's row included (parts: all three)."""
+    from gse.control import ANN_PARTS
+
+    rows = []
+    entries = [(r["prosthesis"], float(r["speed_mps"]), tuple(r["ann_parts"]), r) for r in parts_runs if "error" not in r]
+    entries += [(p, s, ANN_PARTS, r) for (p, s), r in full.items()]
+    order = {c: i for i, c in enumerate(sorted({e[2] for e in entries}, key=lambda t: (len(t), [ANN_PARTS.index(x) for x in t])))}
+    for p, s, parts, r in sorted(entries, key=lambda e: (e[0], e[1], order[e[2]])):
+        b = baselines.get((p, s))
+        if b is None:
+            continue
+        pos = _pct(r, b, "position_rmse_m")
+        rows.append({"prosthesis": p, "speed_mps": s, "parts": list(parts), "position_percent": pos,
+                     "position_percent_mean": float(np.mean(list(pos.values()))),
+                     "velocity_percent": _pct(r, b, "velocity_rmse_mps"),
+                     "grf_peak_n": r["grf_peak_n"], "baseline_grf_peak_n": b["grf_peak_n"],
+                     "interface_fz_n": r["interface_fz_n"]})
+    return rows
+
+
+def _norm_mm(r):
+    return 1000.0 * float(np.linalg.norm([r["position_rmse_m"][a] for a in AXES]))
+
+
+def _si(name):
+    def f(r):
+        v = (r.get("si_percent") or {}).get(name)
+        return None if v is None or not np.isfinite(v) else abs(float(v))
+    return f
+
+
+# measure → (label, value of a compact run; smaller is better)
+RANKING_MEASURES = {
+    "hip_angle_si_percent": ("hip-angle SI, |%| (Fig. 10)", _si("hip_angle")),
+    "grf_si_percent": ("vertical GRF SI, |%| (Fig. 10)", _si("grf_vertical")),
+    "interface_fz_n": ("mean interface |fz|, N (Table IV)", lambda r: abs(r["interface_fz_n"])),
+    "tracking_error_mm": ("pelvic position RMSE, mm (Figs. 6–7)", _norm_mm),
+}
+
+
+def _orders(values: dict[str, dict], slugs: list[str], speeds: list[float]):
+    """values[slug][speed] → {scope: order} for each speed and for the mean over speeds (scope None);
+    a scope is left out where a prosthesis lacks a value."""
+    out = {}
+    for scope in [*speeds, None]:
+        vs = {}
+        for sl in slugs:
+            per = values.get(sl, {})
+            if scope is None:
+                xs = [per.get(sp) for sp in speeds]
+                vs[sl] = None if any(x is None for x in xs) else float(np.mean(xs))
+            else:
+                vs[sl] = per.get(scope)
+        if any(v is None for v in vs.values()):
+            continue
+        out[scope] = (sorted(slugs, key=lambda sl: (vs[sl], slugs.index(sl))), vs)
+    return out
+
+
+def ranking_table(nominal: list[dict], draws: list[dict], controller: str) -> list[dict]:
+    """Order of the prostheses per measure (best first) in the nominal grid, and the fraction of
+    sensitivity draws that keep it.
+
+    ``nominal``/``draws``: compact runs with ``prosthesis``, ``speed_mps``, ``controller`` (and
+    ``draw`` for the draws). Rows per measure for each speed and for the mean over speeds
+    (``speed_mps`` None); ``robust_fraction`` is over the draws complete for that scope, ``pairs``
+    gives, for each pair in the nominal order, the fraction of draws in which the better stays better."""
+    slugs = list(dict.fromkeys(r["prosthesis"] for r in nominal))
+    speeds = sorted({float(r["speed_mps"]) for r in nominal})
+
+    def table(rows, fn):
+        t: dict[str, dict] = {}
+        for r in rows:
+            if r.get("controller") != controller or "error" in r:
+                continue
+            v = fn(r)
+            if v is not None:
+                t.setdefault(r["prosthesis"], {})[float(r["speed_mps"])] = v
+        return t
+
+    by_draw: dict[int, list[dict]] = {}
+    for r in draws:
+        by_draw.setdefault(int(r["draw"]), []).append(r)
+    out = []
+    for measure, (label, fn) in RANKING_MEASURES.items():
+        nom = _orders(table(nominal, fn), slugs, speeds)
+        per_draw = [_orders(table(rows, fn), slugs, speeds) for _, rows in sorted(by_draw.items())]
+        for scope, (order, values) in nom.items():
+            got = [d[scope][0] for d in per_draw if scope in d]
+            n = len(got)
+            pairs = []
+            for i in range(len(order)):
+                for j in range(i + 1, len(order)):
+                    a, b = order[i], order[j]
+                    pairs.append({"better": a, "worse": b,
+                                  "fraction": (sum(1 for g in got if g.index(a) < g.index(b)) / n) if n else None})
+            spread = {}
+            for sl in slugs:
+                xs = [d[scope][1][sl] for d in per_draw if scope in d]
+                if xs:
+                    spread[sl] = [float(np.percentile(xs, 5)), float(np.percentile(xs, 95))]
+            out.append({"measure": measure, "label": label, "speed_mps": scope, "controller": controller,
+                        "order": order, "values": values,
+                        "robust_fraction": (sum(1 for g in got if g == order) / n) if n else None,
+                        "best_fraction": (sum(1 for g in got if g[0] == order[0]) / n) if n else None,
+                        "pairs": pairs, "draws": n, "spread_5_95": spread})
+    return out

@@ -80,7 +80,8 @@ def run(ctx: JobContext, p) -> dict:
     try:
         run_ = simulate(trajectory, entry, p.speed_mps, p.controller, p.duration_s, p.seed, mass,
                         reference=reference, progress=progress, should_stop=ctx.should_stop,
-                        knee_free=p.knee_free or None, leg_length_m=p.leg_length_m)
+                        knee_free=p.knee_free or None, leg_length_m=p.leg_length_m, ann_parts=p.ann_parts,
+                        rig_overrides=p.rig_overrides or None)
     except SimulationCancelled:
         raise JobCancelled("cancelled during the simulation") from None
     metrics = run_.metrics
@@ -102,3 +103,65 @@ def run(ctx: JobContext, p) -> dict:
         trial_id = draft.insert(db).id
     ctx.log(f"stored simulated trial {trial_id} in {time.perf_counter() - t_store:.2f} s")
     return {"trial_id": trial_id, "capture_trial_id": capture_id, **metrics}
+
+
+def _load_cell(store, p):
+    """The subject's capture for a prosthesis and speed: (catalogue entry, trajectory, reference, mass, capture id)."""
+    from gse.errors import GSEError
+    from gse.sim import PelvicTrajectory, ReferenceGait
+
+    with session_scope() as db:
+        subject = db.scalar(select(Subject).where(Subject.code == p.subject))
+        if subject is None:
+            raise JobFailed(f"unknown subject {p.subject!r}")
+        pros = db.scalar(select(Prosthesis).where(Prosthesis.slug == p.prosthesis))
+        if pros is None:
+            raise JobFailed(f"unknown prosthesis {p.prosthesis!r}")
+        entry = prosthesis_entry(pros)
+        capture = pick_capture(db, subject, p.speed_mps, None)
+        capture_id, mass = capture.id, subject.mass_kg
+        recording = load_recording(store, capture)
+    if mass is None:
+        raise JobFailed(f"subject {p.subject} has no body mass; set mass_kg first")
+    trajectory = PelvicTrajectory.from_recording(recording)
+    try:
+        reference = ReferenceGait.from_recording(recording, side="right", mass_kg=mass)
+    except GSEError:
+        reference = None
+    return entry, trajectory, reference, mass, capture_id
+
+
+def run_batch(ctx: JobContext, p) -> dict:
+    """Several runs of one prosthesis and speed from one loaded capture, sharing the robot's joint
+    reference; each run's compact metrics (gse.sim._study.compact_metrics), no trial stored. A run
+    that fails (an unstable draw, a refused override) is reported with its reason, not fatal."""
+    from gse.errors import GSEError
+    from gse.sim import SimulationCancelled, simulate
+    from gse.sim._study import compact_metrics
+
+    entry, trajectory, reference, mass, capture_id = _load_cell(ctx.store, p)
+    ctx.log(f"{len(p.variants)} runs of {entry['name']} at {p.speed_mps} m/s from trial {capture_id}, "
+            f"{p.duration_s:g} s each")
+    cache: dict = {}
+    out = []
+    t0 = time.perf_counter()
+    for i, v in enumerate(p.variants):
+        ctx.check_cancel()
+        ctx.progress(i / len(p.variants), f"run {i + 1} of {len(p.variants)}")
+        row = {"controller": v.controller, "draw": v.draw,
+               "ann_parts": list(v.ann_parts) if v.ann_parts is not None else None}
+        try:
+            run_ = simulate(trajectory, entry, p.speed_mps, v.controller, p.duration_s, p.seed, mass,
+                            reference=reference, should_stop=ctx.should_stop, leg_length_m=p.leg_length_m,
+                            ann_parts=v.ann_parts, rig_overrides=v.rig_overrides or None, reference_cache=cache)
+        except SimulationCancelled:
+            raise JobCancelled("cancelled during the simulation") from None
+        except (GSEError, ValueError) as exc:
+            out.append({**row, "error": str(exc)})
+            continue
+        out.append({**row, **compact_metrics(run_.metrics)})
+    wall = time.perf_counter() - t0
+    failed = sum(1 for r in out if "error" in r)
+    ctx.log(f"{len(out)} runs in {wall:.1f} s ({failed} failed)")
+    return {"prosthesis": p.prosthesis, "speed_mps": p.speed_mps, "capture_trial_id": capture_id,
+            "duration_s": p.duration_s, "seed": p.seed, "runs": out, "wall_time_s": wall}

@@ -1,5 +1,11 @@
 """study: the paper's grid (prostheses × speeds × controllers) as child `simulate` jobs, then its
-tables: tracking-error reductions (Figs. 6–7), interface force/torque (Table IV), SI (Fig. 10)."""
+tables: tracking-error reductions (Figs. 6–7), interface force/torque (Table IV), SI (Fig. 10).
+
+With ``ablation`` it adds, per prosthesis and speed, one `simulate_batch` child running the ANN with
+each of its parts alone and in pairs (the error reductions they give: ``ablation``); with
+``sensitivity`` it reruns the grid with the uncertain rig parameters drawn within their ranges, as
+`simulate_batch` children of ``batch_size`` runs each (compact metrics, no trials), and ranks the
+prostheses per measure with the fraction of draws that keep the order (``ranking``)."""
 
 from __future__ import annotations
 
@@ -12,6 +18,8 @@ from backend.db.session import session_scope
 from backend.services.streams import load_recording
 from workers.kinds.simulate import pick_capture
 from workers.runner import JobContext, succeeded_children
+
+ALL_PARTS = ["network", "observer", "force_feedforward"]
 
 
 def leg_for_study(ctx: JobContext, subject_code: str, duration_s: float) -> float | None:
@@ -26,32 +34,112 @@ def leg_for_study(ctx: JobContext, subject_code: str, duration_s: float) -> floa
     return default_leg_length_m(PelvicTrajectory.from_recording(recording), duration_s)
 
 
+def _full_parts(parts) -> bool:
+    return parts is None or sorted(parts) == sorted(ALL_PARTS)
+
+
+def ablation_variants(p) -> list[dict]:
+    """The ANN with each part alone and each pair (plus what the grid lacks to compare against)."""
+    vs = [{"controller": "ann", "ann_parts": list(c)} for n in (1, 2) for c in itertools.combinations(ALL_PARTS, n)]
+    if "position" not in p.controllers:
+        vs.append({"controller": "position"})
+    if "ann" not in p.controllers or not _full_parts(p.ann_parts):
+        vs.append({"controller": "ann", "ann_parts": list(ALL_PARTS)})
+    return vs
+
+
+def _cell(p, slug, speed, leg, variants):
+    return {"subject": p.subject, "prosthesis": slug, "speed_mps": speed, "duration_s": p.duration_s,
+            "seed": p.seed, "variants": variants, **({"leg_length_m": round(leg, 4)} if leg is not None else {})}
+
+
+def submit(ctx: JobContext, p) -> None:
+    from gse.sim import draw_rig_overrides
+
+    leg = p.leg_length_m or leg_for_study(ctx, p.subject, p.duration_s)
+    if leg is not None:
+        ctx.log(f"one leg for every run: {leg:.3f} m from sensor face to sole")
+    grid = list(itertools.product(p.prostheses, p.speeds_mps, p.controllers))
+    for slug, speed, controller in grid:
+        ctx.check_cancel()
+        extra = {"ann_parts": list(p.ann_parts)} if controller == "ann" and p.ann_parts is not None else {}
+        ctx.submit_child("simulate", {"subject": p.subject, "prosthesis": slug, "speed_mps": speed,
+                                      "controller": controller, "duration_s": p.duration_s, "seed": p.seed,
+                                      **({"leg_length_m": round(leg, 4)} if leg is not None else {}), **extra})
+    ctx.log(f"submitted {len(grid)} simulate jobs")
+    if p.ablation:
+        vs = ablation_variants(p)
+        for slug, speed in itertools.product(p.prostheses, p.speeds_mps):
+            ctx.check_cancel()
+            ctx.submit_child("simulate_batch", _cell(p, slug, speed, leg, vs))
+        ctx.log(f"ablation: {len(vs)} runs per prosthesis and speed in {len(p.prostheses) * len(p.speeds_mps)} jobs")
+    if p.sensitivity is not None:
+        s = p.sensitivity
+        seed = p.seed if s.seed is None else s.seed
+        draws = draw_rig_overrides(s.samples, seed=seed, method=s.method)
+        n_jobs = 0
+        for slug, speed in itertools.product(p.prostheses, p.speeds_mps):
+            variants = [{"controller": c, "rig_overrides": d, "draw": i,
+                         **({"ann_parts": list(p.ann_parts)} if c == "ann" and p.ann_parts is not None else {})}
+                        for i, d in enumerate(draws) for c in p.controllers]
+            for k in range(0, len(variants), s.batch_size):
+                ctx.check_cancel()
+                ctx.submit_child("simulate_batch", _cell(p, slug, speed, leg, variants[k:k + s.batch_size]))
+                n_jobs += 1
+        ctx.log(f"sensitivity: {s.samples} draws ({s.method}, seed {seed}) × {len(grid)} runs in {n_jobs} jobs "
+                f"of ≤ {s.batch_size} runs")
+
+
 def run(ctx: JobContext, p) -> dict:
     if ctx.phase != "collect":
-        leg = p.leg_length_m or leg_for_study(ctx, p.subject, p.duration_s)
-        if leg is not None:
-            ctx.log(f"one leg for every run: {leg:.3f} m from sensor face to sole")
-        grid = list(itertools.product(p.prostheses, p.speeds_mps, p.controllers))
-        for slug, speed, controller in grid:
-            ctx.check_cancel()
-            ctx.submit_child("simulate", {"subject": p.subject, "prosthesis": slug, "speed_mps": speed,
-                                          "controller": controller, "duration_s": p.duration_s, "seed": p.seed,
-                                          **({"leg_length_m": round(leg, 4)} if leg is not None else {})})
-        ctx.log(f"submitted {len(grid)} simulate jobs")
+        submit(ctx, p)
         ctx.wait_for_children()
 
     from gse.sim import study_tables
+    from gse.sim._study import ablation_table, compact_metrics, ranking_table
+    from gse.sim._uncertainty import uncertainty_document
 
     kids = succeeded_children(ctx.job_id, lambda k: f"run {k['id']} ({k['params'].get('prosthesis')}, "
-                                                    f"{k['params'].get('speed_mps')} m/s, {k['params'].get('controller')})")
+                                                    f"{k['params'].get('speed_mps')} m/s, "
+                                                    f"{k['params'].get('controller', 'batch')})")
     ctx.progress(0.95, "tabulating")
-    metrics = [k["result"] for k in kids]
+    grid_kids = [k for k in kids if k["kind"] == "simulate"]
+    batches = [k for k in kids if k["kind"] == "simulate_batch"]
+    metrics = [k["result"] for k in grid_kids]
     tables = study_tables(metrics)
     runs = [{"prosthesis": k["params"]["prosthesis"], "speed_mps": k["params"]["speed_mps"],
              "controller": k["params"]["controller"], "job_id": k["id"], "trial_id": k["result"]["trial_id"]}
-            for k in kids]
-    return {"subject": p.subject, "runs": runs, **tables,
-            "paper": {"position_reduction_percent_1mps": {"x": 45.2, "y": 37.1, "z": 39.3},
-                      "velocity_reduction_percent_1mps": {"x": 38.9, "y": 27.6, "z": 40.5},
-                      "position_reduction_percent_mean": {"0.5": 34.9, "1.2": 41.6},
-                      "velocity_reduction_percent_mean": {"0.5": 29.3, "1.2": 38.2}}}
+            for k in grid_kids]
+    out = {"subject": p.subject, "runs": runs, **tables,
+           "paper": {"position_reduction_percent_1mps": {"x": 45.2, "y": 37.1, "z": 39.3},
+                     "velocity_reduction_percent_1mps": {"x": 38.9, "y": 27.6, "z": 40.5},
+                     "position_reduction_percent_mean": {"0.5": 34.9, "1.2": 41.6},
+                     "velocity_reduction_percent_mean": {"0.5": 29.3, "1.2": 38.2}}}
+    nominal = [{"prosthesis": k["params"]["prosthesis"], "speed_mps": float(k["params"]["speed_mps"]),
+                "controller": k["params"]["controller"], "ann_parts": k["result"].get("ann_parts"),
+                **compact_metrics(k["result"])} for k in grid_kids]
+    batch_runs = [{"prosthesis": b["result"]["prosthesis"], "speed_mps": float(b["result"]["speed_mps"]), **r}
+                  for b in batches for r in b["result"]["runs"]]
+    if p.ablation:
+        key = lambda r: (r["prosthesis"], r["speed_mps"])  # noqa: E731
+        abl = [r for r in batch_runs if r.get("draw") is None]
+        base = {key(r): r for r in nominal + abl if r["controller"] == "position" and "error" not in r}
+        full = {key(r): r for r in nominal + abl if r["controller"] == "ann" and _full_parts(r.get("ann_parts"))
+                and "error" not in r}
+        parts = [r for r in abl if r["controller"] == "ann" and not _full_parts(r.get("ann_parts"))]
+        out["ablation"] = ablation_table(base, full, parts)
+        out["ablation_failed"] = [{k: r[k] for k in ("prosthesis", "speed_mps", "ann_parts", "error")}
+                                  for r in abl if "error" in r]
+    if p.sensitivity is not None:
+        s = p.sensitivity
+        draws = [r for r in batch_runs if r.get("draw") is not None]
+        controller = "ann" if "ann" in p.controllers else p.controllers[0]
+        out["ranking"] = ranking_table(nominal, draws, controller)
+        failed = sorted({r["draw"] for r in draws if "error" in r})
+        out["sensitivity"] = {"samples": s.samples, "method": s.method, "seed": p.seed if s.seed is None else s.seed,
+                              "batch_size": s.batch_size, "runs": len(draws), "jobs": sum(
+                                  1 for b in batches if any(r.get("draw") is not None for r in b["result"]["runs"])),
+                              "failed_draws": failed[:100], "failed_runs": sum(1 for r in draws if "error" in r),
+                              "first_error": next((r["error"] for r in draws if "error" in r), None),
+                              "parameters": uncertainty_document(), "controller": controller}
+    return out
