@@ -588,6 +588,7 @@ def study_context(db, job: Job) -> dict:
             "table": panels.interface_table(runs, "ann"), "table_position": panels.interface_table(runs, "position"),
             "si_rows": panels.si_table(runs, "ann"), "si_rows_position": panels.si_table(runs, "position"),
             "reductions": panels.reductions(runs, job.result), "paper": panels.PAPER_REDUCTION_1MPS,
+            "ablation": panels.ablation(job.result, names), "ranking": panels.ranking(job.result, names),
             "prosthesis_names": [names.get(x, x) for x in params.get("prostheses") or []],
             "controller_names": [data.controller_name(c) for c in params.get("controllers") or []]}
 

@@ -325,3 +325,25 @@ def si_table(runs: list[Run], controller: str | None = None) -> dict[str, Any]:
                      "cells": [(by.get(p, {}).get("si_percent_mean"), by.get(p, {}).get("si_percent_sd")) for p in params]})
     return {"columns": [PARAMETER_LABELS.get(p, p) for p in params], "rows": rows,
             "controller": controller_name(sel[0].controller) if sel else ""}
+
+
+ANN_PART_LABELS = {"network": "RBF network", "observer": "observer", "force_feedforward": "τ_HDP feed-forward"}
+
+
+def ablation(study_result: dict | None, names: dict[str, str]) -> list[dict]:
+    """The study's ablation rows (ANN parts alone, in pairs, all three) with display names."""
+    rows = (study_result or {}).get("ablation") or []
+    return [{**r, "prosthesis_name": names.get(r["prosthesis"], r["prosthesis"]),
+             "parts_label": " + ".join(ANN_PART_LABELS.get(x, x) for x in r.get("parts") or []) or "none"}
+            for r in rows]
+
+
+def ranking(study_result: dict | None, names: dict[str, str]) -> dict:
+    """The study's robust ranking: rows per measure and speed (None: mean over speeds), names for the slugs."""
+    res = study_result or {}
+    rows = []
+    for r in res.get("ranking") or []:
+        rows.append({**r, "order_names": [names.get(s, s) for s in r.get("order") or []],
+                     "pairs": [{**p, "better_name": names.get(p["better"], p["better"]),
+                                "worse_name": names.get(p["worse"], p["worse"])} for p in r.get("pairs") or []]})
+    return {"rows": rows, "sensitivity": res.get("sensitivity")}

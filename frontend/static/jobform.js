@@ -62,7 +62,17 @@ window.GSEJobForm = (() => {
     if (listName && !(options[listName] || []).length && listName === "capture_subjects") listName = "subjects";
     let input;
     const value = prefill !== undefined ? prefill : s.default;
-    if (type === "boolean") {
+    const itemSchema = type === "array" ? resolve(s.items || {}, root) : null;
+    if (type === "object" || (itemSchema && itemSchema.type === "object")) {
+      // a structured option (e.g. a study's sensitivity): typed as JSON
+      input = document.createElement("input");
+      input.type = "text";
+      input.dataset.kind = "json";
+      const example = s.properties && s.properties.samples ? '{"samples": 200}' : (type === "object" ? '{"name": value}' : '[{...}]');
+      input.placeholder = "JSON, e.g. " + example;
+      const empty = value === undefined || value === null || (typeof value === "object" && !Object.keys(value).length);
+      if (!empty) input.value = JSON.stringify(value);
+    } else if (type === "boolean") {
       input = document.createElement("input");
       input.type = "checkbox";
       input.checked = !!value;
@@ -133,7 +143,7 @@ window.GSEJobForm = (() => {
     const bits = [];
     if (s.description) bits.push(s.description);
     if (input.tagName !== "SELECT" && (s.minimum !== undefined || s.maximum !== undefined)) bits.push(`range ${s.minimum ?? "…"} – ${s.maximum ?? "…"}${unit ? " " + unit : ""}`);
-    if (s.default !== undefined && s.default !== null && type !== "boolean") {
+    if (s.default !== undefined && s.default !== null && type !== "boolean" && type !== "object") {
       const d = Array.isArray(s.default) ? s.default.map((v) => VALUE_LABELS[v] || v).join(", ") : (VALUE_LABELS[s.default] || s.default);
       bits.push(`default ${d}`);
     }
@@ -157,6 +167,10 @@ window.GSEJobForm = (() => {
     if (input.dataset.kind === "multi") {
       const chosen = Array.from(input.selectedOptions).map((o) => num(input.dataset.itemType, o.value));
       return chosen.length ? chosen : undefined;  // none chosen: the lab's default
+    }
+    if (input.dataset.kind === "json") {
+      if (!input.value.trim()) return undefined;
+      try { return JSON.parse(input.value); } catch (e) { return input.value; }  // the server names the bad field
     }
     if (input.dataset.kind === "list") {
       if (!input.value.trim()) return undefined;
