@@ -135,3 +135,69 @@ def test_cancelling_a_simulation_stores_nothing(client, users, h1_capture, worke
     assert done["status"] == "cancelled", done["error"]
     assert done["result"] is None
     assert client.get("/api/v1/trials?source=simulated", headers=users.h("viewer")).json()["total"] == 0
+
+
+def test_a_study_with_ablation_and_sensitivity_ranks_the_prostheses(client, users, h1_capture, worker):
+    """Two HDPs at 1 m/s: the ablation's runs (each ANN part alone and in pairs) and three draws of the
+    uncertain rig, batched four runs per child job; the page and the report show both tables."""
+    r = _submit(client, users, "study", {"subject": "H1", "prostheses": ["otto-7e7", "rcm-hdp"], "speeds_mps": [1.0],
+                                         "duration_s": 10, "seed": 1, "ablation": True,
+                                         "sensitivity": {"samples": 3, "batch_size": 4}})
+    assert r.status_code == 201, r.text
+    done = wait_job(client, users.h("viewer"), r.json()["id"], timeout=600)
+    assert done["status"] == "succeeded", done["error"]
+    res = done["result"]
+    kinds = [client.get(f"/api/v1/jobs/{c}", headers=users.h("viewer")).json() for c in done["children"]]
+    batches = [k for k in kinds if k["kind"] == "simulate_batch"]
+    # 4 grid runs; ablation: one batch per prosthesis (6 runs); sensitivity: 3 draws × 2 controllers = 6 runs
+    # per prosthesis in batches of ≤ 4
+    assert sum(k["kind"] == "simulate" for k in kinds) == 4 and len(batches) == 2 + 4
+    assert all(len(b["params"]["variants"]) <= 6 for b in batches)
+    assert len(res["runs"]) == 4 and len(res["reductions"]) == 2  # the grid's tables stay as they were
+    abl = res["ablation"]
+    assert {tuple(a["parts"]) for a in abl if a["prosthesis"] == "otto-7e7"} == {
+        ("network",), ("observer",), ("force_feedforward",), ("network", "observer"), ("network", "force_feedforward"),
+        ("observer", "force_feedforward"), ("network", "observer", "force_feedforward")}
+    full = next(a for a in abl if a["prosthesis"] == "otto-7e7" and len(a["parts"]) == 3)
+    red = next(x for x in res["reductions"] if x["prosthesis"] == "otto-7e7")
+    assert full["position_percent"] == pytest.approx(red["position_percent"])  # the grid's own ANN run
+    assert set(full["position_percent"]) == {"x", "y", "z"}
+    assert res["sensitivity"]["samples"] == 3 and res["sensitivity"]["runs"] == 12
+    assert {p["name"] for p in res["sensitivity"]["parameters"]} >= {"foot_contact_stiffness_scale", "plant_mass_scale"}
+    rank = {(x["measure"], x["speed_mps"]): x for x in res["ranking"]}
+    assert {m for m, _ in rank} == {"hip_angle_si_percent", "grf_si_percent", "interface_fz_n", "tracking_error_mm"}
+    fz = rank[("interface_fz_n", 1.0)]
+    assert sorted(fz["order"]) == ["otto-7e7", "rcm-hdp"]
+    assert fz["draws"] + len(res["sensitivity"]["failed_draws"]) == 3
+    assert 0.0 <= fz["robust_fraction"] <= 1.0
+    # no trials for the batched runs: only the grid's four simulated trials exist
+    assert client.get("/api/v1/trials?source=simulated", headers=users.h("viewer")).json()["total"] == 4
+
+    assert client.post("/api/v1/auth/login", json={"email": "viewer@test.lab", "password": "viewer-password"}).status_code == 200
+    page = client.get(f"/studies/{done['id']}")
+    assert page.status_code == 200
+    assert "What the ANN" in page.text and "τ_HDP feed-forward" in page.text and "Robust ranking" in page.text
+    assert "mean interface |fz|" in page.text
+    report = client.get(f"/studies/{done['id']}/report.html")
+    assert report.status_code == 200 and "Robust ranking" in report.text and "RBF network + observer" in report.text
+
+
+@pytest.mark.parametrize("kind,params,field", [
+    ("study", {"subject": "H1", "sensitivity": {"samples": 0}}, "samples"),
+    ("study", {"subject": "H1", "sensitivity": {"draws": 5}}, "draws"),
+    ("study", {"subject": "H1", "ann_parts": ["rbf"]}, "ann_parts"),
+    ("simulate", {"subject": "H1", "controller": "position", "ann_parts": ["observer"]}, "ann_parts"),
+    ("simulate", {"subject": "H1", "ann_parts": ["observer", "observer"]}, "ann_parts"),
+])
+def test_bad_attribution_and_sensitivity_options_are_refused(client, users, kind, params, field):
+    r = _submit(client, users, kind, params)
+    assert r.status_code == 422, r.text
+    assert field in r.text
+
+
+def test_an_out_of_range_rig_override_fails_at_once_naming_it(client, users, h1_capture, worker):
+    r = _submit(client, users, "simulate", {"subject": "H1", "duration_s": 10,
+                                            "rig_overrides": {"sole_friction_static": 3.0}})
+    done = wait_job(client, users.h("viewer"), r.json()["id"], timeout=120)
+    assert done["status"] == "failed"
+    assert "sole_friction_static" in done["error"]["reason"] and "range" in done["error"]["reason"]
