@@ -100,10 +100,7 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
     if not isinstance(trajectory, PelvicTrajectory):
         raise ValueError("trajectory must be a PelvicTrajectory or a Recording with a pelvis_position stream")
     trajectory.strides()  # fails at once for a trajectory without gait
-    try:
-        ctrl = controller_from_name(controller, ann_parts)
-    except ValueError as exc:
-        raise SimulationError(str(exc)) from None
+    ctrl = controller_from_name(controller, ann_parts)
     overrides = check_overrides(rig_overrides)
     knee = catalogue_entry("ottobock-3r60") if knee is None else knee
     foot = catalogue_entry("ottobock-1c10") if foot is None else foot
