@@ -151,7 +151,8 @@ def test_a_study_with_ablation_and_sensitivity_ranks_the_prostheses(client, user
     batches = [k for k in kinds if k["kind"] == "simulate_batch"]
     # 4 grid runs; ablation: one batch per prosthesis (6 runs); sensitivity: 3 draws × 2 controllers = 6 runs
     # per prosthesis in batches of ≤ 4
-    assert sum(k["kind"] == "simulate" for k in kinds) == 4 and len(batches) == 2 + 4
+    log = client.get(f"/api/v1/jobs/{done['id']}/log", headers=users.h("viewer")).json()
+    assert sum(k["kind"] == "simulate" for k in kinds) == 4 and len(batches) == 2 + 4, log
     assert all(len(b["params"]["variants"]) <= 6 for b in batches)
     assert len(res["runs"]) == 4 and len(res["reductions"]) == 2  # the grid's tables stay as they were
     abl = res["ablation"]

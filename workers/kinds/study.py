@@ -53,25 +53,25 @@ def _cell(p, slug, speed, leg, variants):
             "seed": p.seed, "variants": variants, **({"leg_length_m": round(leg, 4)} if leg is not None else {})}
 
 
-def submit(ctx: JobContext, p) -> None:
+def child_specs(ctx: JobContext, p) -> list[tuple[str, dict]]:
+    """The study's child jobs in submission order (deterministic for the parameters: the draws are seeded)."""
     from gse.sim import draw_rig_overrides
 
     leg = p.leg_length_m or leg_for_study(ctx, p.subject, p.duration_s)
     if leg is not None:
         ctx.log(f"one leg for every run: {leg:.3f} m from sensor face to sole")
+    specs: list[tuple[str, dict]] = []
     grid = list(itertools.product(p.prostheses, p.speeds_mps, p.controllers))
     for slug, speed, controller in grid:
-        ctx.check_cancel()
         extra = {"ann_parts": list(p.ann_parts)} if controller == "ann" and p.ann_parts is not None else {}
-        ctx.submit_child("simulate", {"subject": p.subject, "prosthesis": slug, "speed_mps": speed,
-                                      "controller": controller, "duration_s": p.duration_s, "seed": p.seed,
-                                      **({"leg_length_m": round(leg, 4)} if leg is not None else {}), **extra})
-    ctx.log(f"submitted {len(grid)} simulate jobs")
+        specs.append(("simulate", {"subject": p.subject, "prosthesis": slug, "speed_mps": speed,
+                                   "controller": controller, "duration_s": p.duration_s, "seed": p.seed,
+                                   **({"leg_length_m": round(leg, 4)} if leg is not None else {}), **extra}))
+    ctx.log(f"{len(grid)} simulate jobs")
     if p.ablation:
         vs = ablation_variants(p)
         for slug, speed in itertools.product(p.prostheses, p.speeds_mps):
-            ctx.check_cancel()
-            ctx.submit_child("simulate_batch", _cell(p, slug, speed, leg, vs))
+            specs.append(("simulate_batch", _cell(p, slug, speed, leg, vs)))
         ctx.log(f"ablation: {len(vs)} runs per prosthesis and speed in {len(p.prostheses) * len(p.speeds_mps)} jobs")
     if p.sensitivity is not None:
         s = p.sensitivity
@@ -83,11 +83,28 @@ def submit(ctx: JobContext, p) -> None:
                          **({"ann_parts": list(p.ann_parts)} if c == "ann" and p.ann_parts is not None else {})}
                         for i, d in enumerate(draws) for c in p.controllers]
             for k in range(0, len(variants), s.batch_size):
-                ctx.check_cancel()
-                ctx.submit_child("simulate_batch", _cell(p, slug, speed, leg, variants[k:k + s.batch_size]))
+                specs.append(("simulate_batch", _cell(p, slug, speed, leg, variants[k:k + s.batch_size])))
                 n_jobs += 1
         ctx.log(f"sensitivity: {s.samples} draws ({s.method}, seed {seed}) × {len(grid)} runs in {n_jobs} jobs "
                 f"of ≤ {s.batch_size} runs")
+    return specs
+
+
+def submit(ctx: JobContext, p) -> None:
+    """Submit the children an earlier attempt of this job did not (a retry must not duplicate them)."""
+    from sqlalchemy import func
+
+    from backend.db.models import Job
+
+    specs = child_specs(ctx, p)
+    with session_scope() as db:
+        done = db.scalar(select(func.count()).select_from(Job).where(Job.parent_id == ctx.job_id)) or 0
+    if done:
+        ctx.log(f"{done} of {len(specs)} child jobs were submitted by an earlier attempt")
+    for kind, params in specs[done:]:
+        ctx.check_cancel()
+        ctx.submit_child(kind, params)
+    ctx.log(f"submitted {len(specs) - done} child jobs")
 
 
 def run(ctx: JobContext, p) -> dict:
