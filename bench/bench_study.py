@@ -9,7 +9,7 @@ with a process per core, in one run:
   as `simulate_batch` children of 25 runs (compact metrics, one joint reference per batch): runs
   per minute (target ≥ 200, later ≥ 1,000) and its ratio to the plain study's.
 
-    python bench/bench_study.py [--samples 20] [--duration 25] [--broker sqlite|redis]
+    python bench/bench_study.py [--samples 20] [--duration 25] [--broker sqlite|redis] [--out result.json]
 """
 
 from __future__ import annotations
@@ -35,6 +35,7 @@ def main() -> None:
     ap.add_argument("--broker", default="sqlite")
     ap.add_argument("--batch-size", type=int, default=25)
     ap.add_argument("--processes", type=int, default=os.cpu_count() or 1)
+    ap.add_argument("--out", type=Path, default=None, help="write the sensitivity study's result JSON here")
     args = ap.parse_args()
 
     from gse.io import write_c3d
@@ -70,6 +71,8 @@ def main() -> None:
             raise RuntimeError(f"gse submit study failed ({r.returncode}): {r.stdout[-1500:]} {r.stderr[-1500:]}")
         study_id = int(r.stdout.strip().splitlines()[0])
         res = lab.client.job(study_id).data["result"]
+        if args.out is not None:
+            args.out.write_text(json.dumps(res, indent=1))
         runs = 18 + res["sensitivity"]["runs"]
         rpm = runs / wall * 60
         lab.stop(worker)
