@@ -19,7 +19,9 @@ from gse.sim._run import (SimulationCancelled, SimulationRun, StepDisturbance, d
                           static_belt_load)
 from gse.sim._metrics import ReferenceGait
 from gse.sim._study import study_tables
+from gse.sim._uncertainty import draw_rig_overrides, uncertain_parameters
 
 __all__ = ["JointReference", "PelvicTrajectory", "RIGS", "RIG_PARTS", "ReferenceGait", "RigModel", "SIM_ASSUMPTIONS",
            "SimulationCancelled", "SimulationRun", "StepDisturbance", "assumptions", "default_leg_length_m",
-           "joint_reference", "simulate", "static_belt_load", "study_tables"]
+           "draw_rig_overrides", "joint_reference", "simulate", "static_belt_load", "study_tables",
+           "uncertain_parameters"]
