@@ -183,7 +183,8 @@ def apply_to_plant_parameters(pp: np.ndarray, overrides: dict[str, float]) -> No
 def draw_rig_overrides(samples: int, seed: int = 0, method: str = "lhs", rig="realistic") -> list[dict[str, float]]:
     """``samples`` space-filling draws over :func:`uncertain_parameters` of ``rig`` (scipy.stats.qmc
     Latin hypercube, or scrambled Sobol with ``method='sobol'``), seeded; the scale factors are drawn
-    uniformly in log, the others uniformly (whole-number parameters rounded)."""
+    uniformly in log, the others uniformly; values kept to 7 significant digits (whole-number
+    parameters rounded)."""
     from scipy.stats import qmc
 
     if samples < 1:
@@ -205,6 +206,6 @@ def draw_rig_overrides(samples: int, seed: int = 0, method: str = "lhs", rig="re
                 v = float(np.exp(np.log(lo) + x * (np.log(hi) - np.log(lo))))
             else:
                 v = float(lo + x * (hi - lo))
-            draw[name] = int(min(hi, max(lo, round(v)))) if name in integer else min(hi, max(lo, round(v, 6)))
+            draw[name] = int(min(hi, max(lo, round(v)))) if name in integer else min(hi, max(lo, float(f"{v:.7g}")))
         out.append(draw)
     return out

@@ -127,7 +127,8 @@ def test_draws_are_seeded_latin_hypercube_within_the_ranges():
             continue
         # one draw in each of the 20 strata of the (log-)range
         u = (np.log(xs / lo) / np.log(hi / lo)) if name.endswith("_scale") else (xs - lo) / (hi - lo)
-        assert sorted(np.minimum((u * 20).astype(int), 19)) == list(range(20)), name
+        # (the draws keep 7 significant digits: a value on a stratum's edge may read 1e-6 below it)
+        assert sorted(np.minimum(np.floor(u * 20 + 1e-5).astype(int), 19)) == list(range(20)), name
     s = draw_rig_overrides(16, seed=1, method="sobol")
     assert len(s) == 16 and all(set(d) == {p[0] for p in params} for d in s)
     with pytest.raises(SimulationError):
