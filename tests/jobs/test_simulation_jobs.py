@@ -163,6 +163,10 @@ def test_a_study_with_ablation_and_sensitivity_ranks_the_prostheses(client, user
     log = client.get(f"/api/v1/jobs/{done['id']}/log", headers=users.h("viewer")).json()
     assert sum(k["kind"] == "simulate" for k in kinds) == 4 and len(batches) == 2 + 4, log
     assert all(len(b["params"]["variants"]) <= 6 for b in batches)
+    assert res["rig"] == "realistic" and all(k["params"]["rig"] == "realistic" for k in kinds)
+    drawn = [v["rig_overrides"] for b in batches for v in b["params"]["variants"] if v.get("draw") is not None]
+    assert drawn and all({"deck_stiffness_n_per_m", "control_latency_ms", "sole_friction_static"} <= set(d)
+                         for d in drawn)  # the realistic rig's RIG_PARTS ranges are drawn with part B's
     assert len(res["runs"]) == 4 and len(res["reductions"]) == 2  # the grid's tables stay as they were
     abl = res["ablation"]
     assert {tuple(a["parts"]) for a in abl if a["prosthesis"] == "otto-7e7"} == {
@@ -173,7 +177,9 @@ def test_a_study_with_ablation_and_sensitivity_ranks_the_prostheses(client, user
     assert full["position_percent"] == pytest.approx(red["position_percent"])  # the grid's own ANN run
     assert set(full["position_percent"]) == {"x", "y", "z"}
     assert res["sensitivity"]["samples"] == 3 and res["sensitivity"]["runs"] == 12
-    assert {p["name"] for p in res["sensitivity"]["parameters"]} >= {"foot_contact_stiffness_scale", "plant_mass_scale"}
+    assert {p["name"] for p in res["sensitivity"]["parameters"]} >= {"foot_contact_stiffness_scale", "plant_mass_scale",
+                                                                     "deck_stiffness_n_per_m", "encoder_bits"}
+    assert next(p for p in res["sensitivity"]["parameters"] if p["name"] == "encoder_bits")["part"] == "encoders"
     rank = {(x["measure"], x["speed_mps"]): x for x in res["ranking"]}
     assert {m for m, _ in rank} == {"hip_angle_si_percent", "grf_si_percent", "interface_fz_n", "tracking_error_mm"}
     fz = rank[("interface_fz_n", 1.0)]
