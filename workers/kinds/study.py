@@ -50,7 +50,8 @@ def ablation_variants(p) -> list[dict]:
 
 def _cell(p, slug, speed, leg, variants):
     return {"subject": p.subject, "prosthesis": slug, "speed_mps": speed, "duration_s": p.duration_s,
-            "seed": p.seed, "rig": p.rig, "variants": variants, **({"leg_length_m": round(leg, 4)} if leg is not None else {})}
+            "seed": p.seed, "rig": p.rig, "variants": variants,
+            **({"leg_length_m": round(leg, 4)} if leg is not None else {})}
 
 
 def child_specs(ctx: JobContext, p) -> list[tuple[str, dict]]:
