@@ -350,3 +350,25 @@ def trial_marks(db: Session, trial) -> dict[str, Any]:
             "capture_suitability": meta.get("capture_suitability") or {},
             "flags": flags, "comparison": comparison, "reference_symmetry": list(meta.get("reference_symmetry") or []),
             "implied_body_mass_kg": (a.get("plausibility") or {}).get("implied_body_mass_kg")}
+
+
+ANN_PART_LABELS = {"network": "RBF network", "observer": "observer", "force_feedforward": "τ_HDP feed-forward"}
+
+
+def ablation(study_result: dict | None, names: dict[str, str]) -> list[dict]:
+    """The study's ablation rows (ANN parts alone, in pairs, all three) with display names."""
+    rows = (study_result or {}).get("ablation") or []
+    return [{**r, "prosthesis_name": names.get(r["prosthesis"], r["prosthesis"]),
+             "parts_label": " + ".join(ANN_PART_LABELS.get(x, x) for x in r.get("parts") or []) or "none"}
+            for r in rows]
+
+
+def ranking(study_result: dict | None, names: dict[str, str]) -> dict:
+    """The study's robust ranking: rows per measure and speed (None: mean over speeds), names for the slugs."""
+    res = study_result or {}
+    rows = []
+    for r in res.get("ranking") or []:
+        rows.append({**r, "order_names": [names.get(s, s) for s in r.get("order") or []],
+                     "pairs": [{**p, "better_name": names.get(p["better"], p["better"]),
+                                "worse_name": names.get(p["worse"], p["worse"])} for p in r.get("pairs") or []]})
+    return {"rows": rows, "sensitivity": res.get("sensitivity")}
