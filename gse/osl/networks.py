@@ -8,16 +8,23 @@ cell state on output; with ``activation="sigmoid"`` every nonlinearity in the ce
 That gives 40·(n_in + 11) LSTM parameters and the paper's totals: 3,904 (equilibrium, 2 → 2) and
 4,006 (impedance, 4 → 4). Gate order is Keras': input, forget, candidate, output.
 
-Training runs the recurrence through a hand-written autograd function (forward and backward
-through time over preallocated time-major buffers, the input projection of all 50 steps done in
-one matmul outside it); inference and export use a plain loop of torch ops that traces cleanly.
+Training runs the recurrence through a hand-written autograd function: forward and backward
+through time in compiled numba loops that run along the batch (time-major, samples innermost,
+so they vectorise), the batch split across the intra-op threads; the input projection of all
+50 steps is one matmul outside it. Inference and export use a plain loop of torch ops that
+traces cleanly; tests hold the two to the same outputs, gradients and training losses.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import threading
+from concurrent.futures import ThreadPoolExecutor
 
+import numpy as np
 import torch
+from numba import njit
 from torch import nn
 
 from gse.errors import ModelError
@@ -40,64 +47,170 @@ class GaussianNoise(nn.Module):
         return x
 
 
-class _Recurrence(torch.autograd.Function):
-    """h_t, c_t of the all-sigmoid LSTM from the precomputed input projection.
+# The recurrence runs in compiled loops (numba) along the batch, which lies innermost so the
+# loops vectorise, and the batch is split across the torch intra-op thread count: each thread
+# runs its share of the windows with the GIL released and its own ∂W_h, summed afterwards.
+@njit(nogil=True, cache=True, fastmath={"contract"})
+def _sigmoid_f32(a, scratch):
+    """a ← σ(a) in float32, with an exp written so that LLVM vectorises it (Cephes' expf:
+    2^n·P(r), relative error ≈ 1e-7); ``scratch`` is an int32 buffer at least as long as ``a``."""
+    two_n = scratch.view(np.float32)
+    for b in range(a.shape[0]):
+        x = -a[b]
+        x = min(max(x, np.float32(-87.0)), np.float32(88.0))
+        n = np.floor(x * np.float32(1.44269504) + np.float32(0.5))
+        r = x - n * np.float32(0.693359375) - n * np.float32(-2.12194440e-4)
+        p = np.float32(1.9875691500e-4)
+        p = p * r + np.float32(1.3981999507e-3)
+        p = p * r + np.float32(8.3334519073e-3)
+        p = p * r + np.float32(4.1665795894e-2)
+        p = p * r + np.float32(1.6666665459e-1)
+        p = p * r + np.float32(5.0000001201e-1)
+        a[b] = p * r * r + r + np.float32(1.0)
+        scratch[b] = (np.int32(n) + np.int32(127)) << np.int32(23)
+    for b in range(a.shape[0]):
+        a[b] = np.float32(1.0) / (np.float32(1.0) + a[b] * two_n[b])
 
-    zx: (T, B, 4H) = x_t·W_x + b for every step; w_h: (H, 4H). Returns h: (T, B, H).
+
+@njit(nogil=True, cache=True)
+def _sigmoid_f64(a, scratch):
+    for b in range(a.shape[0]):
+        a[b] = 1.0 / (1.0 + math.exp(-a[b]))
+
+
+@njit(nogil=True, cache=True, fastmath={"contract"})
+def _forward(zx, w_h, act, cell, sig_cell, hidden, lo, hi, sigmoid):
+    """Time-major, batch innermost. zx, act: (T, 4H, B); w_h: (H, 4H); cell, hidden: (T + 1, H, B)
+    with row 0 the zero initial state; sig_cell: (T, H, B). Fills samples lo:hi."""
+    steps, width, _ = zx.shape
+    units = width // 4
+    n = hi - lo
+    scratch = np.empty(n, np.int32)
+    cell[0, :, lo:hi] = 0.0
+    hidden[0, :, lo:hi] = 0.0
+    for t in range(steps):
+        for j in range(width):
+            a, z = act[t, j, lo:hi], zx[t, j, lo:hi]
+            for b in range(n):
+                a[b] = z[b]
+            if t > 0:
+                for k in range(units):
+                    wkj = w_h[k, j]
+                    h = hidden[t, k, lo:hi]
+                    for b in range(n):
+                        a[b] += h[b] * wkj
+            sigmoid(a, scratch)
+        for k in range(units):
+            gi, gf = act[t, k, lo:hi], act[t, units + k, lo:hi]
+            gg, go = act[t, 2 * units + k, lo:hi], act[t, 3 * units + k, lo:hi]
+            c_prev, c, s, h = cell[t, k, lo:hi], cell[t + 1, k, lo:hi], sig_cell[t, k, lo:hi], hidden[t + 1, k, lo:hi]
+            for b in range(n):
+                c[b] = gf[b] * c_prev[b] + gi[b] * gg[b]
+                s[b] = c[b]
+            sigmoid(s, scratch)
+            for b in range(n):
+                h[b] = go[b] * s[b]
+
+
+@njit(nogil=True, cache=True, fastmath={"reassoc", "contract"})
+def _backward(d_hidden, w_h, act, cell, sig_cell, hidden, d_z, d_w_h, lo, hi, one):
+    """Back through time for samples lo:hi: d_hidden (T, H, B) → d_z (T, 4H, B); adds into d_w_h."""
+    steps, width, _ = act.shape
+    units = width // 4
+    n = hi - lo
+    dh_next = np.zeros((units, n), act.dtype)
+    dc_next = np.zeros((units, n), act.dtype)
+    for t in range(steps - 1, -1, -1):
+        for k in range(units):
+            gi, gf = act[t, k, lo:hi], act[t, units + k, lo:hi]
+            gg, go = act[t, 2 * units + k, lo:hi], act[t, 3 * units + k, lo:hi]
+            s, c_prev, dh_in = sig_cell[t, k, lo:hi], cell[t, k, lo:hi], d_hidden[t, k, lo:hi]
+            dzi, dzf = d_z[t, k, lo:hi], d_z[t, units + k, lo:hi]
+            dzg, dzo = d_z[t, 2 * units + k, lo:hi], d_z[t, 3 * units + k, lo:hi]
+            dhn, dcn = dh_next[k], dc_next[k]
+            for b in range(n):
+                i, f, g, o, sb = gi[b], gf[b], gg[b], go[b], s[b]
+                dh = dh_in[b] + dhn[b]
+                dc = dcn[b] + dh * o * sb * (one - sb)
+                dzi[b] = dc * g * i * (one - i)
+                dzf[b] = dc * c_prev[b] * f * (one - f)
+                dzg[b] = dc * i * g * (one - g)
+                dzo[b] = dh * sb * o * (one - o)
+                dcn[b] = dc * f
+        if t == 0:
+            break
+        for k in range(units):
+            dhn, h = dh_next[k], hidden[t, k, lo:hi]
+            for b in range(n):
+                dhn[b] = 0.0
+            for j in range(width):
+                wkj = w_h[k, j]
+                dz = d_z[t, j, lo:hi]
+                acc = one - one
+                for b in range(n):
+                    dhn[b] += dz[b] * wkj
+                    acc += h[b] * dz[b]
+                d_w_h[k, j] += acc
+
+
+_pool: tuple[int, ThreadPoolExecutor] | None = None  # (pid, pool): a forked child makes its own
+_pool_lock = threading.Lock()
+
+
+def _chunks(batch: int) -> list[tuple[int, int]]:
+    n = max(1, min(torch.get_num_threads(), batch))
+    edges = [round(i * batch / n) for i in range(n + 1)]
+    return [(lo, hi) for lo, hi in zip(edges[:-1], edges[1:]) if hi > lo]
+
+
+def _in_threads(fn, chunks: list[tuple[int, int]], *args) -> list:
+    """``fn(lo, hi, *args)`` for every chunk, the first on this thread and the rest on the pool."""
+    global _pool
+    if len(chunks) == 1:
+        return [fn(*chunks[0], *args)]
+    with _pool_lock:
+        if _pool is None or _pool[0] != os.getpid() or _pool[1]._max_workers < len(chunks) - 1:
+            _pool = (os.getpid(), ThreadPoolExecutor(max_workers=len(chunks) - 1, thread_name_prefix="gse-lstm"))
+        pool = _pool[1]
+    futures = [pool.submit(fn, lo, hi, *args) for lo, hi in chunks[1:]]
+    first = fn(*chunks[0], *args)
+    return [first] + [f.result() for f in futures]
+
+
+class _Recurrence(torch.autograd.Function):
+    """h_t of the all-sigmoid LSTM from the precomputed input projection, time-major with the
+    batch innermost (so the compiled loops run along contiguous samples).
+
+    zx: (T, 4H, B) = W_xᵀ·x_t + b for every step; w_h: (H, 4H). Returns h: (T, H, B).
     """
 
     @staticmethod
     def forward(ctx, zx: torch.Tensor, w_h: torch.Tensor) -> torch.Tensor:
-        steps, batch, width = zx.shape
+        steps, width, batch = zx.shape
         units = width // 4
+        zx = zx.detach().contiguous()
+        w = w_h.detach().contiguous()
         act = torch.empty_like(zx)
-        cell = zx.new_empty(steps, batch, units)
-        sig_cell = zx.new_empty(steps, batch, units)
-        hidden = zx.new_zeros(steps + 1, batch, units)
-        c_prev = zx.new_zeros(batch, units)
-        for t in range(steps):
-            a = act[t]
-            torch.addmm(zx[t], hidden[t], w_h, out=a)
-            a.sigmoid_()
-            c = cell[t]
-            torch.mul(a[:, units:2 * units], c_prev, out=c)
-            c.addcmul_(a[:, :units], a[:, 2 * units:3 * units])
-            torch.sigmoid(c, out=sig_cell[t])
-            torch.mul(a[:, 3 * units:], sig_cell[t], out=hidden[t + 1])
-            c_prev = c
-        ctx.save_for_backward(act, cell, sig_cell, hidden, w_h)
+        cell = zx.new_empty(steps + 1, units, batch)
+        hidden = zx.new_empty(steps + 1, units, batch)
+        sig_cell = zx.new_empty(steps, units, batch)
+        arrays = [t.numpy() for t in (zx, w, act, cell, sig_cell, hidden)]
+        sigmoid = _sigmoid_f32 if zx.dtype == torch.float32 else _sigmoid_f64
+        _in_threads(lambda lo, hi: _forward(*arrays, lo, hi, sigmoid), _chunks(batch))
+        ctx.save_for_backward(act, cell, sig_cell, hidden, w)
         return hidden[1:]
 
     @staticmethod
     def backward(ctx, d_hidden: torch.Tensor):
-        act, cell, sig_cell, hidden, w_h = ctx.saved_tensors
-        steps, batch, width = act.shape
-        units = width // 4
-        d_act = act * (1.0 - act)
-        gate_i, gate_f = act[..., :units], act[..., units:2 * units]
-        gate_g, gate_o = act[..., 2 * units:3 * units], act[..., 3 * units:]
-        c_before = torch.cat([cell.new_zeros(1, batch, units), cell[:-1]])
-        dh_to_dc = gate_o * sig_cell * (1.0 - sig_cell)
-        # ∂z/∂c for the input, forget and candidate pre-activations, stacked so one multiply per step
-        dc_to_dz = torch.stack([gate_g * d_act[..., :units], c_before * d_act[..., units:2 * units],
-                                gate_i * d_act[..., 2 * units:3 * units]], dim=2)
-        dh_to_dzo = sig_cell * d_act[..., 3 * units:]
+        act, cell, sig_cell, hidden, w = ctx.saved_tensors
+        d_hidden = d_hidden.detach().contiguous()
         d_z = torch.empty_like(act)
-        d_h_next = act.new_zeros(batch, units)
-        d_c_next = act.new_zeros(batch, units)
-        w_h_t = w_h.t().contiguous()
-        d_hidden = d_hidden.contiguous()
-        for t in range(steps - 1, -1, -1):
-            dh = d_hidden[t] + d_h_next
-            dc = torch.addcmul(d_c_next, dh, dh_to_dc[t])
-            dz = d_z[t]
-            torch.mul(dc_to_dz[t], dc.unsqueeze(1), out=dz[:, :3 * units].view(batch, 3, units))
-            torch.mul(dh, dh_to_dzo[t], out=dz[:, 3 * units:])
-            if t > 0:
-                d_h_next = torch.mm(dz, w_h_t)
-                d_c_next = dc * gate_f[t]
-        d_w_h = hidden[:-1].reshape(-1, units).t() @ d_z.reshape(-1, width)
-        return d_z, d_w_h
+        chunks = _chunks(act.shape[2])
+        d_w = w.new_zeros(len(chunks), *w.shape)
+        arrays = [t.numpy() for t in (d_hidden, w, act, cell, sig_cell, hidden, d_z)]
+        one = np.float32(1.0) if act.dtype == torch.float32 else np.float64(1.0)
+        _in_threads(lambda lo, hi: _backward(*arrays, d_w[chunks.index((lo, hi))].numpy(), lo, hi, one), chunks)
+        return d_z, d_w.sum(0)
 
 
 class SigmoidLSTM(nn.Module):
@@ -122,10 +235,11 @@ class SigmoidLSTM(nn.Module):
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:
         """x: (batch, steps, n_in) → hidden states (steps, batch, units), time-major."""
-        zx = torch.matmul(x.transpose(0, 1), self.kernel) + self.bias
-        if torch.is_grad_enabled() and not torch.jit.is_tracing() and not torch.onnx.is_in_onnx_export():
-            return _Recurrence.apply(zx.contiguous(), self.recurrent_kernel)
-        return self.reference(zx)
+        if (torch.is_grad_enabled() and not torch.jit.is_tracing() and not torch.onnx.is_in_onnx_export()
+                and x.device.type == "cpu" and x.dtype in (torch.float32, torch.float64)):
+            zx = torch.matmul(self.kernel.t(), x.permute(1, 2, 0)) + self.bias[:, None]  # (steps, 4H, batch)
+            return _Recurrence.apply(zx, self.recurrent_kernel).transpose(1, 2)
+        return self.reference(torch.matmul(x.transpose(0, 1), self.kernel) + self.bias)
 
     def reference(self, zx: torch.Tensor) -> torch.Tensor:
         """The plain-op recurrence (what export traces and what tests check the fast path against)."""
