@@ -1,24 +1,34 @@
-"""OSL-DNN benchmark: training throughput of both networks, the streaming predictor's cost, export fidelity.
+"""OSL-DNN benchmark: training throughput of both networks against Keras measured in the same run, the
+streaming predictor's cost, export fidelity.
 
-    python bench/bench_osl.py                 # timing: a few epochs on the full demo benchmark
+    python bench/bench_osl.py                 # timing: a few epochs on the full demo benchmark, 1 and 2 threads
     python bench/bench_osl.py --quality 50    # also train 50 epochs, report Pearson and bypass RMSD
+    python bench/bench_osl.py --keras-python /path/to/venv/bin/python   # where TensorFlow lives
 
 The data take the service's path: ``gse.synth.write_benchmark`` writes a Camargo tree (10 subjects,
 AB06–AB15, at 0.8/1.0/1.2/1.4 m/s, 30 s each) to a temporary folder (``--tree`` keeps it) and
 ``gse.osl.read_benchmark`` reads it back with ``gse.io``; no ``max_windows``; AB08 and AB09 are held
-out. Ratios are printed against INTERFACE.md's targets: training windows/s against Keras' ≈ 20 k
-measured on this machine (DESIGN.md; goal ≥ 1.5×), and eager torch / ours per 5 ms step of the
-streaming predictor, both networks, the same windows, the same thread count (first target ≥ 5,
-later goal ≥ 20). Export fidelity: onnxruntime and TorchScript against eager torch on held-out
-windows.
+out. Training windows/s is measured at each thread count of ``--threads`` (default 1 and 2), and beside
+it Keras 3 on TensorFlow trains the same architecture (bench/_keras_osl.py: same layers, optimisers,
+batch 256, on windows of the same training set) with TensorFlow's intra- and inter-op threads set to
+the same count, in a process of its own. TensorFlow is an optional extra (``.[bench-keras]``), never a
+dependency: the interpreter is ``--keras-python``, else ``$GSE_BENCH_KERAS_PYTHON``, else this one if it
+imports tensorflow; with none the benchmark prints windows/s only and says so. Streaming: eager torch
+/ ours per 5 ms step of the predictor, both networks, the same windows, one thread (first target ≥ 5,
+later goal ≥ 20). Export fidelity: onnxruntime and TorchScript against eager torch on held-out windows.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
+import json
+import os
+import subprocess
 import sys
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 import torch
@@ -30,7 +40,7 @@ from gse.osl.bypass import PAPER_RMSD_DEG, bypass
 from gse.osl.evaluation import PAPER_PEARSON
 from gse.osl.training import torch_threads
 
-KERAS_WINDOWS_PER_S = 20_000.0
+KERAS_SCRIPT = Path(__file__).resolve().parent / "_keras_osl.py"
 SPEEDS = (0.8, 1.0, 1.2, 1.4)
 HOLDOUT = ("AB08", "AB09")
 
@@ -48,6 +58,48 @@ def demo_benchmark(n_subjects: int = 10, duration_s: float = 30.0, seed: int = 0
     with tempfile.TemporaryDirectory(prefix="gse-osl-bench-") as tmp:
         write_benchmark(tmp, n_subjects=n_subjects, speeds_mps=SPEEDS, duration_s=duration_s, seed=seed)
         return read_benchmark(tmp)
+
+
+def keras_interpreter(explicit: str | None) -> str | None:
+    """The interpreter for the Keras baseline: --keras-python, $GSE_BENCH_KERAS_PYTHON, or this one."""
+    for candidate in (explicit, os.environ.get("GSE_BENCH_KERAS_PYTHON")):
+        if candidate:
+            if not Path(candidate).exists():
+                raise SystemExit(f"--keras-python / GSE_BENCH_KERAS_PYTHON: {candidate} does not exist")
+            return candidate
+    if importlib.util.find_spec("tensorflow") is not None and importlib.util.find_spec("keras") is not None:
+        return sys.executable
+    return None
+
+
+def write_keras_windows(trials, n_windows: int, seed: int = 0) -> str:
+    """Windows of the training subjects (normalised as ``fit`` does) for the Keras run, as an npz."""
+    from gse.osl.conversion import Normalization
+    from gse.osl.training import _WindowSet
+
+    train = [osl_signals(r) for r in trials if r.meta["subject"] not in HOLDOUT]
+    norm = Normalization.fit(train)
+    converted = [norm.apply(s) for s in train]
+    rng = np.random.default_rng(seed)
+    arrays = {}
+    for cls in (EquilibriumModel, ImpedanceModel):
+        ws = _WindowSet(converted, cls._columns, cls._horizon, cls._targets)
+        rows = np.sort(rng.choice(len(ws), min(n_windows, len(ws)), replace=False))
+        x, y = ws.batch(rows)
+        arrays[f"x_{cls.kind}"], arrays[f"y_{cls.kind}"] = x.numpy(), y.numpy()
+    fd, path = tempfile.mkstemp(prefix="gse-keras-windows-", suffix=".npz")
+    os.close(fd)
+    np.savez(path, **arrays)
+    return path
+
+
+def run_keras(python: str, data: str, threads: int, epochs: int) -> list[dict]:
+    env = {**os.environ, "TF_CPP_MIN_LOG_LEVEL": "2", "CUDA_VISIBLE_DEVICES": ""}
+    r = subprocess.run([python, str(KERAS_SCRIPT), "--threads", str(threads), "--data", data, "--epochs", str(epochs)],
+                       capture_output=True, text=True, env=env, timeout=3600)
+    if r.returncode != 0:
+        raise RuntimeError(f"the Keras baseline failed:\n{r.stderr[-3000:]}")
+    return [json.loads(line) for line in r.stdout.splitlines() if line.startswith("{")]
 
 
 def time_streaming(eq, imp, n_steps: int = 2000, n_eager: int = 300) -> tuple[float, float, float]:
@@ -110,7 +162,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--epochs", type=int, default=3, help="epochs of the timed training run")
     ap.add_argument("--quality", type=int, default=0, help="also train this many epochs and report fit and bypass")
-    ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--threads", default="1,2", help="thread counts of the timed training, comma-separated")
+    ap.add_argument("--keras-python", help="a Python interpreter that imports tensorflow and keras")
+    ap.add_argument("--keras-windows", type=int, default=40_000, help="windows per Keras epoch")
+    ap.add_argument("--keras-epochs", type=int, default=2, help="timed Keras epochs (after one untimed)")
     ap.add_argument("--save", help="write the --quality models under this folder")
     ap.add_argument("--tree", help="keep the written benchmark tree in this folder")
     args = ap.parse_args()
@@ -120,20 +175,43 @@ def main() -> None:
     print(f"benchmark: {len(trials)} trials, {len({t.meta['subject'] for t in trials})} subjects, speeds {SPEEDS}, "
           f"written by gse.synth.write_benchmark and read by gse.io in {time.perf_counter() - start:.1f} s; "
           f"held out {', '.join(HOLDOUT)}")
-    print(f"torch threads {args.threads}")
-    models = {}
-    for cls in (EquilibriumModel, ImpedanceModel):
-        m = cls(epochs=args.epochs, n_threads=args.threads).fit(trials, holdout_subjects=HOLDOUT)
-        models[m.kind] = m
-        print(f"train {m.kind:11s}: {m.n_windows_['train'] + m.n_windows_['val']} windows, "
-              f"{m.windows_per_s_:8.0f} windows/s = {m.windows_per_s_ / KERAS_WINDOWS_PER_S:.2f} x Keras "
-              f"(goal >= 1.5); {m.trainable_parameters} parameters")
-        report(f"osl.{m.kind}.training_windows_per_s", m.windows_per_s_, unit="windows/s", better="higher",
-               target=None, later=1.5 * KERAS_WINDOWS_PER_S,
-               detail=f"{m.windows_per_s_ / KERAS_WINDOWS_PER_S:.2f} x the Keras figure recorded here "
-                      f"({KERAS_WINDOWS_PER_S:.0f}/s, DESIGN.md); {args.threads} thread(s)")
+    keras_python = keras_interpreter(args.keras_python)
+    keras_data = None
+    if keras_python is None:
+        print("TensorFlow/Keras not found (no --keras-python, no $GSE_BENCH_KERAS_PYTHON, and this interpreter "
+              "does not import tensorflow): training windows/s only, no Keras ratio")
+    else:
+        keras_data = write_keras_windows(trials, args.keras_windows)
+        print(f"Keras baseline: {keras_python}, {args.keras_windows} windows of the same training set per network")
+    threads = [int(n) for n in str(args.threads).split(",")]
+    models, timed = {}, {}
+    try:
+        for n in threads:
+            print(f"torch threads {n}")
+            for cls in (EquilibriumModel, ImpedanceModel):
+                m = cls(epochs=args.epochs, n_threads=n).fit(trials, holdout_subjects=HOLDOUT)
+                if n == threads[0]:
+                    models[m.kind] = m
+                print(f"train {m.kind:11s}: {m.n_windows_['train'] + m.n_windows_['val']} windows, "
+                      f"{m.windows_per_s_:8.0f} windows/s; {m.trainable_parameters} parameters; {n} thread(s)")
+                report(f"osl.{m.kind}.training_windows_per_s.{n}t", m.windows_per_s_, unit="windows/s",
+                       better="higher", target=None, detail=f"{n} thread(s), {args.epochs} epoch(s)")
+                timed[(m.kind, n)] = m.windows_per_s_
+            if keras_data is not None:
+                for row in run_keras(keras_python, keras_data, n, args.keras_epochs):
+                    ours = timed[(row["kind"], n)]
+                    ratio = ours / row["windows_per_s"]
+                    print(f"keras {row['kind']:11s}: {row['windows_per_s']:8.0f} windows/s ({row['parameters']} "
+                          f"parameters, Keras {row['keras']} on TensorFlow {row['tensorflow']}, {n} thread(s)); "
+                          f"ours / Keras = {ratio:.2f} (target >= 1.5, goal >= 4)")
+                    report(f"osl.{row['kind']}.training_vs_keras.{n}t", ratio, target=1.5, later=4.0, better="higher",
+                           detail=f"{n} thread(s): ours {ours:.0f} windows/s / Keras {row['keras']} (TF "
+                                  f"{row['tensorflow']}) {row['windows_per_s']:.0f} windows/s, measured in this run")
+    finally:
+        if keras_data is not None:
+            os.unlink(keras_data)
 
-    with torch_threads(args.threads):  # the same threads for eager torch as for training
+    with torch_threads(1):  # the same threads for eager torch as for ours
         ours, eager, diff = time_streaming(models["equilibrium"], models["impedance"])
     print(f"streaming step, both nets: ours {ours * 1e6:.1f} us, eager torch {eager * 1e6:.0f} us, "
           f"ratio {eager / ours:.1f} (target >= 5, goal >= 20); max |diff| {diff:.1e}")
@@ -145,7 +223,7 @@ def main() -> None:
 
     if args.quality:
         for cls in (EquilibriumModel, ImpedanceModel):
-            m = cls(epochs=args.quality, n_threads=args.threads).fit(trials, holdout_subjects=HOLDOUT)
+            m = cls(epochs=args.quality, n_threads=threads[0]).fit(trials, holdout_subjects=HOLDOUT)
             models[m.kind] = m
             if args.save:
                 m.save(f"{args.save}/{m.kind}")

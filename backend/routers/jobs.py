@@ -6,12 +6,13 @@ import asyncio
 import json
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Header, Query, Request
+from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse, StreamingResponse
 from sqlalchemy import select
 
-from backend.auth import CurrentUser, SessionDep, Viewer, audit, role_at_least
+from backend.auth import (SESSION_COOKIE, CurrentUser, SessionDep, Viewer, _authenticate, audit, role_at_least,
+                          sent_csrf_token)
 from backend.db.models import Job, JobLog
 from backend.db.session import session_scope
 from backend.errors import Problem, not_found
@@ -35,12 +36,27 @@ def list_kinds(_u: Viewer):
     return job_service.kinds_document()
 
 
-@router.post("/jobs", response_model=JobOut, status_code=201,
+async def _credentials_sent(request: Request) -> None:
+    """POST /jobs authenticates inside its one thread, in the job's own transaction; a request
+    with no credentials at all is refused here first, on the event loop, before its body is read
+    (as every route refuses it)."""
+    if not request.headers.get("authorization") and not request.cookies.get(SESSION_COOKIE):
+        raise Problem(401, "authentication required: log in or send a bearer token",
+                      headers={"WWW-Authenticate": "Bearer"})
+
+
+@router.post("/jobs", response_model=JobOut, status_code=201, dependencies=[Depends(_credentials_sent)],
              summary="Submit a job (validated before anything is queued)",
              responses={200: {"description": "the job an earlier submission with this Idempotency-Key created"},
+                        401: {"description": "no or bad credentials"},
                         422: {"description": "a bad parameter, named"}, 503: {"description": "broker unreachable"}})
-def submit_job(body: JobSubmit, request: Request, db: SessionDep, user: CurrentUser,
+def submit_job(body: JobSubmit, request: Request, db: SessionDep,
+               sent_csrf: Annotated[str | None, Depends(sent_csrf_token)],
                idempotency_key: Annotated[str | None, Header(max_length=200)] = None):
+    # One thread for the whole submission (the job's start waits on it): authentication (the
+    # token and its user in one query), the job row and its audit row in one commit, the send,
+    # the answer built from the row as committed.
+    user = _authenticate(request, db, sent_csrf)
     try:
         kind = get_kind(body.kind)
     except KeyError as exc:

@@ -157,8 +157,30 @@ _pool: tuple[int, ThreadPoolExecutor] | None = None  # (pid, pool): a forked chi
 _pool_lock = threading.Lock()
 
 
+_threads = threading.local()
+
+
+def recurrence_threads(n: int | None):
+    """Within ``with recurrence_threads(n):`` the recurrence splits its batch across ``n`` threads
+    (otherwise across torch's intra-op thread count)."""
+    return _RecurrenceThreads(n)
+
+
+class _RecurrenceThreads:
+    def __init__(self, n: int | None):
+        self.n = n
+
+    def __enter__(self):
+        self.before = getattr(_threads, "n", None)
+        _threads.n = self.n
+        return self
+
+    def __exit__(self, *exc):
+        _threads.n = self.before
+
+
 def _chunks(batch: int) -> list[tuple[int, int]]:
-    n = max(1, min(torch.get_num_threads(), batch))
+    n = max(1, min(getattr(_threads, "n", None) or torch.get_num_threads(), batch))
     edges = [round(i * batch / n) for i in range(n + 1)]
     return [(lo, hi) for lo, hi in zip(edges[:-1], edges[1:]) if hi > lo]
 

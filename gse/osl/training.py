@@ -22,7 +22,7 @@ import torch
 import gse
 from gse.errors import GaitDataError, ModelError
 from gse.osl.conversion import ConvertedTrial, Normalization, OSLSignals, osl_signals
-from gse.osl.networks import NETWORKS, WINDOW, EquilibriumNet, ImpedanceNet, _OSLNet
+from gse.osl.networks import NETWORKS, WINDOW, EquilibriumNet, ImpedanceNet, _OSLNet, recurrence_threads
 from gse.recording import Recording
 
 Progress = Callable[[int, int, float, float], None]
@@ -198,7 +198,10 @@ class _OSLModel:
         started = time.perf_counter()
         trained_windows = 0
         train_seconds = 0.0
-        with torch_threads(self.n_threads), torch.random.fork_rng(devices=[]):
+        # n threads: the recurrence (most of a step) splits each batch across n threads of its own;
+        # torch's own ops are small here and stay on one (its OpenMP team only waits on a busy machine).
+        with torch_threads(1 if self.n_threads else None), recurrence_threads(self.n_threads), \
+                torch.random.fork_rng(devices=[]):
             torch.manual_seed(self.seed)
             net = self._net_class()
             optimizer = self._optimizer(net.parameters())
