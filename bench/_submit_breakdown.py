@@ -61,6 +61,8 @@ def main() -> None:
             from backend.app import create_app
 
             timed(auth, "_authenticate", "auth")
+            if hasattr(jobs_router, "_authenticate"):  # the endpoint authenticates in its own thread
+                jobs_router._authenticate = auth._authenticate
             timed(job_service, "create_job", "create")
             timed(jobs_router, "audit", "audit")
             timed(runner, "send", "send")

@@ -115,7 +115,36 @@ def study_wall(lab: BenchLab, duration_s: float) -> float:
     job = lab.client.submit("study", subject="H1", duration_s=duration_s, seed=1).wait(timeout=3600, poll_s=0.2)
     if job.status != "succeeded":
         raise RuntimeError(f"study {job.status}: {job.data.get('error')}")
-    return time.monotonic() - t0
+    wall = time.monotonic() - t0
+    print("    " + study_timeline(lab, job.id, wall))
+    return wall
+
+
+def study_timeline(lab: BenchLab, parent_id: int, wall: float) -> str:
+    """Where a study's wall time went, from its rows: the parent's fan-out (until its last child
+    row exists), the children (summed run time, span, mean concurrency, the idle gap between one
+    process's end and the next start) and the collect phase (last child end → parent end)."""
+    ts = lambda s: dt.datetime.fromisoformat(s.replace("Z", "+00:00")).timestamp()  # noqa: E731
+    parent = lab.client.job(parent_id).data
+    kids = [lab.client.job(i).data for i in parent["children"]]
+    starts = sorted(ts(k["started_at"]) for k in kids)
+    ends = sorted(ts(k["finished_at"]) for k in kids)
+    busy = sum(ts(k["finished_at"]) - ts(k["started_at"]) for k in kids)
+    span = ends[-1] - starts[0]
+    fan_out = max(ts(k["created_at"]) for k in kids) - ts(parent["started_at"])
+    collect = ts(parent["finished_at"]) - ends[-1]
+    gaps = []
+    by_worker: dict[str, list] = {}
+    for k in kids:
+        by_worker.setdefault(k.get("worker") or "?", []).append((ts(k["started_at"]), ts(k["finished_at"])))
+    for runs in by_worker.values():
+        runs.sort()
+        gaps += [b[0] - a[1] for a, b in zip(runs, runs[1:])]
+    gap = f"median gap between one process's jobs {1e3 * statistics.median(gaps):.0f} ms" if gaps else "no gaps"
+    return (f"timeline: submit→parent start {ts(parent['started_at']) - ts(parent['created_at']):.2f} s, fan-out "
+            f"{fan_out:.2f} s, first child start +{starts[0] - ts(parent['started_at']):.2f} s; {len(kids)} children "
+            f"{busy:.1f} s run time over a {span:.1f} s span (mean concurrency {busy / span:.2f}, {len(by_worker)} "
+            f"processes, {gap}); collect {collect:.2f} s; wall {wall:.1f} s")
 
 
 def main() -> None:
