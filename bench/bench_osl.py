@@ -163,6 +163,7 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=3, help="epochs of the timed training run")
     ap.add_argument("--quality", type=int, default=0, help="also train this many epochs and report fit and bypass")
     ap.add_argument("--threads", default="1,2", help="thread counts of the timed training, comma-separated")
+    ap.add_argument("--max-windows", type=int, help="train on this many windows per epoch (default: all)")
     ap.add_argument("--keras-python", help="a Python interpreter that imports tensorflow and keras")
     ap.add_argument("--keras-windows", type=int, default=40_000, help="windows per Keras epoch")
     ap.add_argument("--keras-epochs", type=int, default=2, help="timed Keras epochs (after one untimed)")
@@ -189,7 +190,7 @@ def main() -> None:
         for n in threads:
             print(f"torch threads {n}")
             for cls in (EquilibriumModel, ImpedanceModel):
-                m = cls(epochs=args.epochs, n_threads=n).fit(trials, holdout_subjects=HOLDOUT)
+                m = cls(epochs=args.epochs, n_threads=n, max_windows=args.max_windows).fit(trials, holdout_subjects=HOLDOUT)
                 if n == threads[0]:
                     models[m.kind] = m
                 print(f"train {m.kind:11s}: {m.n_windows_['train'] + m.n_windows_['val']} windows, "

@@ -167,8 +167,8 @@ class JobContext:
 
         with session_scope() as db:
             child = create_job(db, kind, params, user_id=self.user_id, parent_id=self.job_id)
-            child_id = child.id
-        enqueue(child_id)
+            child_id, token, queue = child.id, child.attempt_token, child.queue
+        send(child_id, token, queue)  # the row as committed: no second session to read it back
         return child_id
 
     def wait_for_children(self) -> None:
