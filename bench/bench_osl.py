@@ -186,6 +186,8 @@ def main() -> None:
         print(f"Keras baseline: {keras_python}, {args.keras_windows} windows of the same training set per network")
     threads = [int(n) for n in str(args.threads).split(",")]
     models, timed = {}, {}
+    for cls in (EquilibriumModel, ImpedanceModel):  # compile / load the compiled kernels, untimed (as Keras' first epoch)
+        cls(epochs=1, max_windows=2000).fit(trials, holdout_subjects=HOLDOUT)
     try:
         for n in threads:
             print(f"torch threads {n}")
