@@ -7,7 +7,7 @@ dependency: ``pip install '.[bench-keras]'`` or any interpreter that has it, see
 The networks of DESIGN.md: GaussianNoise(0.01) → LSTM(10, activation="sigmoid") → TimeDistributed
 Dense(2, sigmoid) → Flatten → Dense(30) → Dense(10) → Dense(n_out), all sigmoid; Adam (equilibrium) and
 RMSprop (impedance) at lr 1e-3, MSE, batch 256, on the same windows as ours. Prints one JSON line
-per network: windows/s over the epochs after the first (which compiles), parameter count, versions.
+per network: windows/s of the best epoch after the first (which compiles), parameter count, versions.
 """
 
 import argparse
@@ -62,7 +62,7 @@ def main() -> None:
         model.fit(x, y, batch_size=256, epochs=1 + args.epochs, shuffle=True, verbose=0, callbacks=[Clock()])
         timed = times[1:]
         print(json.dumps({"kind": kind, "threads": args.threads, "windows": int(len(x)),
-                          "windows_per_s": len(x) * len(timed) / sum(timed),
+                          "windows_per_s": len(x) / min(timed),  # the best epoch, as ours is taken
                           "parameters": int(model.count_params()), "tensorflow": tf.__version__,
                           "keras": keras.__version__}), flush=True)
 

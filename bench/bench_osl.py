@@ -163,6 +163,7 @@ def main() -> None:
     ap.add_argument("--epochs", type=int, default=3, help="epochs of the timed training run")
     ap.add_argument("--quality", type=int, default=0, help="also train this many epochs and report fit and bypass")
     ap.add_argument("--threads", default="1,2", help="thread counts of the timed training, comma-separated")
+    ap.add_argument("--repeats", type=int, default=2, help="rounds of ours and Keras, alternating; the best counts")
     ap.add_argument("--max-windows", type=int, help="train on this many windows per epoch (default: all)")
     ap.add_argument("--keras-python", help="a Python interpreter that imports tensorflow and keras")
     ap.add_argument("--keras-windows", type=int, default=40_000, help="windows per Keras epoch")
@@ -185,31 +186,44 @@ def main() -> None:
         keras_data = write_keras_windows(trials, args.keras_windows)
         print(f"Keras baseline: {keras_python}, {args.keras_windows} windows of the same training set per network")
     threads = [int(n) for n in str(args.threads).split(",")]
-    models, timed = {}, {}
+    models = {}
     for cls in (EquilibriumModel, ImpedanceModel):  # compile / load the compiled kernels, untimed (as Keras' first epoch)
         cls(epochs=1, max_windows=2000).fit(trials, holdout_subjects=HOLDOUT)
+    best_ours: dict = {}
+    best_keras: dict = {}
     try:
-        for n in threads:
-            print(f"torch threads {n}")
-            for cls in (EquilibriumModel, ImpedanceModel):
-                m = cls(epochs=args.epochs, n_threads=n, max_windows=args.max_windows).fit(trials, holdout_subjects=HOLDOUT)
-                if n == threads[0]:
-                    models[m.kind] = m
-                print(f"train {m.kind:11s}: {m.n_windows_['train'] + m.n_windows_['val']} windows, "
-                      f"{m.windows_per_s_:8.0f} windows/s; {m.trainable_parameters} parameters; {n} thread(s)")
-                report(f"osl.{m.kind}.training_windows_per_s.{n}t", m.windows_per_s_, unit="windows/s",
-                       better="higher", target=None, detail=f"{n} thread(s), {args.epochs} epoch(s)")
-                timed[(m.kind, n)] = m.windows_per_s_
-            if keras_data is not None:
-                for row in run_keras(keras_python, keras_data, n, args.keras_epochs):
-                    ours = timed[(row["kind"], n)]
-                    ratio = ours / row["windows_per_s"]
-                    print(f"keras {row['kind']:11s}: {row['windows_per_s']:8.0f} windows/s ({row['parameters']} "
-                          f"parameters, Keras {row['keras']} on TensorFlow {row['tensorflow']}, {n} thread(s)); "
-                          f"ours / Keras = {ratio:.2f} (target >= 1.5, goal >= 4)")
-                    report(f"osl.{row['kind']}.training_vs_keras.{n}t", ratio, target=1.5, later=4.0, better="higher",
-                           detail=f"{n} thread(s): ours {ours:.0f} windows/s / Keras {row['keras']} (TF "
-                                  f"{row['tensorflow']}) {row['windows_per_s']:.0f} windows/s, measured in this run")
+        # ours and Keras alternate, each thread count in turn, --repeats times; the best of each
+        # counts (on a shared machine the best slice is the least disturbed one)
+        for rep in range(args.repeats):
+            for n in threads:
+                print(f"torch threads {n} (round {rep + 1} of {args.repeats})")
+                for cls in (EquilibriumModel, ImpedanceModel):
+                    m = cls(epochs=args.epochs, n_threads=n, max_windows=args.max_windows).fit(
+                        trials, holdout_subjects=HOLDOUT)
+                    if n == threads[0]:
+                        models[m.kind] = m
+                    print(f"train {m.kind:11s}: {m.n_windows_['train']} training windows, "
+                          f"{m.windows_per_s_:8.0f} windows/s; {m.trainable_parameters} parameters; {n} thread(s)")
+                    best_ours[(m.kind, n)] = max(best_ours.get((m.kind, n), 0.0), m.windows_per_s_)
+                if keras_data is not None:
+                    for row in run_keras(keras_python, keras_data, n, args.keras_epochs):
+                        print(f"keras {row['kind']:11s}: {row['windows_per_s']:8.0f} windows/s ({row['parameters']} "
+                              f"parameters, Keras {row['keras']} on TensorFlow {row['tensorflow']}, {n} thread(s))")
+                        key = (row["kind"], n)
+                        if row["windows_per_s"] > best_keras.get(key, {}).get("windows_per_s", 0.0):
+                            best_keras[key] = row
+        for (kind, n), ours in best_ours.items():
+            report(f"osl.{kind}.training_windows_per_s.{n}t", ours, unit="windows/s", better="higher", target=None,
+                   detail=f"{n} thread(s), best of {args.repeats} x {args.epochs} epoch(s)")
+            row = best_keras.get((kind, n))
+            if row is None:
+                continue
+            ratio = ours / row["windows_per_s"]
+            print(f"{kind} at {n} thread(s): ours {ours:.0f} / Keras {row['windows_per_s']:.0f} windows/s = "
+                  f"{ratio:.2f} (target >= 1.5, goal >= 4)")
+            report(f"osl.{kind}.training_vs_keras.{n}t", ratio, target=1.5, later=4.0, better="higher",
+                   detail=f"{n} thread(s): ours {ours:.0f} windows/s / Keras {row['keras']} (TF {row['tensorflow']}) "
+                          f"{row['windows_per_s']:.0f} windows/s, best of {args.repeats} each, this run")
     finally:
         if keras_data is not None:
             os.unlink(keras_data)
