@@ -79,6 +79,12 @@ class ProstheticLeg:
     knee: dict
     foot_contact: dict
     parameters: dict               # every parameter used, with its source (JSON-serialisable)
+    # "hip" (the HDP leg), or a leg hanging from a socket (gse.prosthesis._knee): "knee" (a knee and
+    # the foot's ankle compliance), "knee-ankle" (the OSL), "foot" (a foot alone). joint_roles names
+    # what the plant's first and second leg joints are, with the sign from plant angle to the joint's
+    # clinical angle (knee flexion, ankle dorsiflexion positive)
+    layout: str = "hip"
+    joint_roles: tuple = (("hip", 1.0), ("knee", 1.0))
 
     @property
     def mass_kg(self) -> float:
@@ -151,7 +157,12 @@ def _combine(parts):
 
 def build_leg(hip: dict, knee: dict, foot: dict, *, leg_length_m: float | None = None,
               knee_free: bool | None = None) -> ProstheticLeg:
-    """Build the leg from catalogue entries (hip: a Table II HDP; knee: 3R60; foot: 1C10)."""
+    """Build the leg from catalogue entries (hip: a Table II HDP; knee: 3R60; foot: 1C10). A
+    ``knee``, ``knee-ankle`` or ``foot`` entry as the first argument builds the leg that hangs from
+    a socket on the thigh (or shank) the robot replays (gse.prosthesis._knee)."""
+    if hip.get("component") in ("knee", "knee-ankle", "foot"):
+        from gse.prosthesis._knee import build_socket_leg
+        return build_socket_leg(hip, foot, shank_length_m=leg_length_m)
     if hip.get("component") != "hip":
         raise SimulationError(f"{hip.get('slug')!r} is not a hip prosthesis (component {hip.get('component')!r})")
     drive = hip.get("drive")

@@ -65,7 +65,14 @@ PP_BELT_M = 138 # belt inertia (kg at the surface; 0: ideal speed)
 PP_BELT_TAU = 139  # belt speed loop time constant, s
 PP_PAREA = 140  # contact patch area of one sole point, m² (peak pressure)
 PP_LATH = 141   # 1: the new torque reaches the joints one physics step (half a period) after sampling
-PP_SIZE = 142
+# knee/ankle legs (gse.prosthesis._knee): impedance set points of the two leg joints, written by the
+# leg's controller between chunks (gse.sim._thigh); all zero keeps the hip leg's laws unchanged
+PP_KREST = 142  # second leg joint's spring rest angle (plant coordinates)
+PP_KLO = 143    # its lower end stop (default 0: the free knee's extension stop)
+PP_KHI = 144    # its upper end stop (used when above PP_KLO)
+PP_KLIM = 145   # torque limit of its spring–damper (motor) part, N·m (0: none)
+PP_HLIM = 146   # torque limit of the first leg joint's spring–damper part, N·m (0: none)
+PP_SIZE = 147
 NBUF = 8        # delay line length (ticks)
 # ax: auxiliary plant state
 AX_ANCH = 0                     # 2 × NC_MAX friction anchors (x, y per contact point)
@@ -145,7 +152,10 @@ def plant_forces(t, pp, ax, CPTS, q, v, R, o, V, tau, fext):
     # HDP hip joint
     th, thd = q[ih], v[ih]
     b = pp[PP_HBF] if thd > 0 else pp[PP_HBE]
-    th_m = -pp[PP_HK] * (th - pp[PP_HREST]) - b * thd - pp[PP_HCF] * np.tanh(thd / 0.01)
+    th_m = -pp[PP_HK] * (th - pp[PP_HREST]) - b * thd
+    if pp[PP_HLIM] > 0.0:
+        th_m = min(pp[PP_HLIM], max(-pp[PP_HLIM], th_m))
+    th_m -= pp[PP_HCF] * np.tanh(thd / 0.01)
     th_m += _stop(pp[PP_HEXT] - th, -thd, pp[PP_HKS], pp[PP_HBS])
     th_m -= _stop(th - pp[PP_HFLX], thd, pp[PP_HKS], pp[PP_HBS])
     th_m += ax[AX_MOT]
@@ -153,7 +163,12 @@ def plant_forces(t, pp, ax, CPTS, q, v, R, o, V, tau, fext):
     ax[AX_HIPM] = th_m
     if ik >= 0:
         kq, kv = q[ik], v[ik]
-        km = -pp[PP_KB] * kv - pp[PP_KK] * kq + _stop(-kq, -kv, pp[PP_KKS], 10.0)
+        km = -pp[PP_KB] * kv - pp[PP_KK] * (kq - pp[PP_KREST])
+        if pp[PP_KLIM] > 0.0:
+            km = min(pp[PP_KLIM], max(-pp[PP_KLIM], km))
+        km += _stop(pp[PP_KLO] - kq, -kv, pp[PP_KKS], 10.0)
+        if pp[PP_KHI] > pp[PP_KLO]:
+            km -= _stop(kq - pp[PP_KHI], kv, pp[PP_KKS], 10.0)
         tau[ik] = km
         ax[AX_KNEEM] = km
     # foot–belt contact (Hunt–Crossley normal force, stick–slip bristle friction, belt at −speed in x)

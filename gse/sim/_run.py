@@ -78,7 +78,7 @@ def default_leg_length_m(trajectory, duration_s: float = 25.0) -> float | None:
 
 def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: float, seed: int,
             subject_mass_kg: float, *, knee=None, foot=None, knee_free=None, disturbance=None,
-            preload_m=None, leg_length_m=None, rig="realistic") -> tuple[_Loop, JointReference, Any]:
+            preload_m=None, leg_length_m=None, rig="realistic", leg=None) -> tuple[_Loop, JointReference, Any]:
     """Validate the request and build plant, reference, controller arrays (no stepping)."""
     rig = RigModel.of(rig)
     if isinstance(prosthesis, str):
@@ -107,7 +107,9 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
     rp = replay(trajectory, duration_s, dt_s=dtc, smoothing_sigma_s=value("smoothing_sigma_s"),
                 blend_s=value("loop_blend_s"))
     zmean = float(rp.offset_mean_m[2])
-    absolute = 0.6 < zmean < 1.3  # the capture gives the pelvis height above the belt
+    # the capture gives the pelvis height above the belt; a socket trajectory (gse.sim._thigh) sizes
+    # the column from its prebuilt leg instead
+    absolute = 0.6 < zmean < 1.3 and leg is None
     if preload_m is not None:
         preload = preload_m
     elif rig.on("placement"):
@@ -128,7 +130,8 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
         leg_len = float(leg_length_m)
     else:
         leg_len = zmean + rp.stance_height_m - robot.sensor_thickness_m if absolute else None
-    leg = build_leg(prosthesis, knee, foot, leg_length_m=leg_len, knee_free=knee_free)
+    if leg is None:
+        leg = build_leg(prosthesis, knee, foot, leg_length_m=leg_len, knee_free=knee_free)
     plant = build_plant(robot, leg, speed_mps=speed_mps, preload_m=preload,
                         mass_scale=value("plant_mass_scale"), viscous=value("robot_viscous_friction_nms_per_rad"),
                         coulomb=value("robot_coulomb_friction_nm"), physics_dt_s=dtp,
@@ -212,6 +215,12 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
     """
     from gse.sim._metrics import evaluate
 
+    if (prosthesis if isinstance(prosthesis, dict) else catalogue_entry(prosthesis)).get("component") in (
+            "knee", "knee-ankle", "foot"):
+        from gse.sim._thigh import simulate_socket
+        return simulate_socket(trajectory, prosthesis, speed_mps, duration_s, seed, subject_mass_kg,
+                               reference=reference, progress=progress, should_stop=should_stop, foot=foot,
+                               preload_m=preload_m, rig=rig)
     wall0 = time.perf_counter()
     lp, ref, (prosthesis, ctrl, trajectory, knee, foot) = prepare(
         trajectory, prosthesis, speed_mps, controller, duration_s, seed, subject_mass_kg, knee=knee, foot=foot,
