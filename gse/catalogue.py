@@ -147,7 +147,7 @@ _PROSTHESES: list[dict[str, Any]] = [
             "ankle_damping_nms_per_rad": {"value": 2.0, "source": "assumed: keel and foot-shell hysteresis"},
             "ankle_plantarflexion_limit_deg": {"value": 15.0, "source": "assumed: heel-spring deflection limit"},
             "ankle_dorsiflexion_limit_deg": {"value": 20.0, "source": "assumed: keel deflection limit"},
-            "pylon_build_height_m": {"value": 0.25, "source": "assumed: sensor face (transtibial socket adapter) to the ankle axis when the foot is tested alone"},
+            "locked_knee_build_height_m": {"value": 0.06, "source": "assumed: sensor face to the knee line of the rigid knee adapter the foot is tested under (the PTSR's column, 0.3 m at its lowest, cannot bring a flange on the shank down to a transtibial socket, so a foot alone hangs from the replayed thigh on a locked knee, as in the GSE paper's fixed-knee builds)"},
         },
     },
     {

@@ -96,9 +96,22 @@ class SimulateParams(Params):
                                                description="realistic: drive compliance, loop latency, sensor noise, "
                                                            "the leg's and treadmill's compliance (gse.sim RIG_PARTS); "
                                                            "ideal: without them")
+    # issue 14: the OSL knee–ankle driven by two trained OSL-DNN models (registry ids)
+    model_equilibrium: int | None = Field(default=None, ge=1, le=MAX_ID, description="equilibrium model (osl-knee-ankle)")
+    model_impedance: int | None = Field(default=None, ge=1, le=MAX_ID, description="impedance model (osl-knee-ankle)")
+
+    @model_validator(mode="after")
+    def _models_together(self):
+        if (self.model_equilibrium is None) != (self.model_impedance is None):
+            raise ValueError("model_equilibrium and model_impedance go together: give both or neither")
+        return self
 
 
-def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], field: str) -> None:
+SOCKET_COMPONENTS = ("knee", "knee-ankle", "foot")
+
+
+def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], field: str,
+                              components: tuple = ("hip",)) -> None:
     from sqlalchemy import select
 
     from backend.db.models import Prosthesis, Subject
@@ -110,15 +123,25 @@ def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], fiel
         p = db.scalar(select(Prosthesis).where(Prosthesis.slug == slug))
         if p is None:
             raise _problem(field, f"unknown prosthesis {slug!r}")
-        if p.component != "hip":
-            raise _problem(field, f"{slug} is a {p.component}, not a hip prosthesis")
+        if p.component not in components:
+            raise _problem(field, f"{slug} is a {p.component}, not a {' or '.join(components)} prosthesis")
         if s.mass_kg is not None and p.max_support_kg is not None and s.mass_kg > p.max_support_kg:
             raise _problem(field, f"subject {subject} ({s.mass_kg:g} kg) is heavier than the {p.max_support_kg:g} kg "
                                   f"{p.name} supports")
 
 
 def _check_simulate(db: Any, p: SimulateParams) -> None:
-    _check_subject_prosthesis(db, p.subject, [p.prosthesis], "prosthesis")
+    _check_subject_prosthesis(db, p.subject, [p.prosthesis], "prosthesis", ("hip",) + SOCKET_COMPONENTS)
+    if p.model_equilibrium is not None:
+        from sqlalchemy import select
+
+        from backend.db.models import Prosthesis
+
+        comp = db.scalar(select(Prosthesis.component).where(Prosthesis.slug == p.prosthesis))
+        if comp != "knee-ankle":
+            raise _problem("model_equilibrium", f"models drive the OSL knee–ankle only; {p.prosthesis} is a {comp}")
+        _check_model(db, p.model_equilibrium, "model_equilibrium", "equilibrium")
+        _check_model(db, p.model_impedance, "model_impedance", "impedance")
     if p.trial is not None:
         from backend.db.models import Subject, Trial
 

@@ -58,7 +58,8 @@ def build_socket_leg(entry: dict, foot: dict, *, shank_length_m: float | None = 
     r = LEG_ASSUMPTIONS["tube_radius_m"]["value"]
     pylon_m = LEG_ASSUMPTIONS["shank_pylon_mass_kg"]["value"]
     if comp == "foot":
-        build = sv(foot, "pylon_build_height_m")
+        shank_len = float(shank_length_m if shank_length_m is not None else LEG_ASSUMPTIONS["shank_length_m"]["value"] + 0.1)
+        build = sv(foot, "locked_knee_build_height_m") + shank_len
         pm, pc, pI = _rod(pylon_m, build, build, 0.0, r)
         prox = Body("pylon", pm, pc, pI)
         m, c, I = _foot_body(foot, -1.0)
@@ -67,7 +68,7 @@ def build_socket_leg(entry: dict, foot: dict, *, shank_length_m: float | None = 
         # ankle in frame H: dorsiflexion = +q
         hip = _joint(kf, 0.0, bf, bf, -pf_lim, df_lim, 800.0)
         kneep = {"damping_nms_per_rad": 0.0, "spring_nm_per_rad": 0.0, "stop_stiffness_nm_per_rad": 0.0}
-        shank, free, shank_len, roles = None, False, 0.0, (("ankle", 1.0),)
+        shank, free, roles = None, False, (("ankle", 1.0),)
         leg_len = build + ah
     else:
         shank_len = float(shank_length_m if shank_length_m is not None else LEG_ASSUMPTIONS["shank_length_m"]["value"] + 0.1)

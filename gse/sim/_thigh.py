@@ -205,6 +205,7 @@ class OSLFiniteState:
     def __init__(self, entry, leg, writer, body_weight_n):
         self.w, self.bw = writer, body_weight_n
         self.phase, self.t_in = "early_stance", 0.0
+        self.log = []
         self._apply()
 
     def _apply(self):
@@ -228,6 +229,7 @@ class OSLFiniteState:
                 nxt = "early_stance"
         if nxt:
             self.phase, self.t_in = nxt, t
+            self.log.append((t, nxt))
             self._apply()
         return None
 
@@ -318,7 +320,7 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
     if model_equilibrium is not None and comp != "knee-ankle":
         raise SimulationError(f"model_equilibrium/model_impedance drive the OSL knee–ankle only, not a {comp}")
     foot = catalogue_entry("ottobock-1c10") if foot is None else foot
-    segment = "shank" if comp == "foot" else "thigh"
+    segment = "thigh"  # a foot alone hangs on a locked knee (see the 1C10's locked_knee_build_height_m)
     pel, geo = socket_trajectory(recording, segment, side=side)
     knee_to_ankle = geo["knee_to_sole_m"] - float(foot["sim"]["ankle_height_m"]["value"]
                                                   if isinstance(foot["sim"]["ankle_height_m"], dict)
@@ -326,7 +328,8 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
     geo["knee_to_ankle_m"] = knee_to_ankle
     leg = build_socket_leg(entry, foot, shank_length_m=knee_to_ankle)
     robot = PTSR()
-    traj = _segment_traj(pel, geo, segment, leg.build_height_m + robot.sensor_thickness_m)
+    knee_build = leg.build_height_m - (knee_to_ankle if comp == "foot" else 0.0)
+    traj = _segment_traj(pel, geo, segment, knee_build + robot.sensor_thickness_m)
     lp, ref, (entry, ctrl, _, _, _) = prepare(traj, entry, speed_mps, controller, duration_s, seed, subject_mass_kg,
                                               foot=foot, preload_m=preload_m, rig=rig, leg=leg)
     pp = lp.plant.pp
@@ -420,6 +423,8 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
                                             "n_cycles": int(len(ok)), "reference_value": float(np.deg2rad(xr.mean())),
                                             "prosthetic_value": float(np.deg2rad(np.ptp(cs, axis=1).mean())),
                                             "units": "rad"})
+    if getattr(lc, "log", None) is not None:
+        metrics["fsm_transitions"] = [(round(a, 3), b) for a, b in lc.log[:400]]
     if cmd_log:
         cl = np.array(cmd_log)
         metrics["osl_commands"] = {"n": int(len(cl)), "columns": ["t_s", "k_knee", "b_knee", "theta_eq_knee",

@@ -78,9 +78,13 @@ def run(ctx: JobContext, p) -> dict:
 
     t_sim = time.perf_counter()
     try:
-        run_ = simulate(trajectory, entry, p.speed_mps, p.controller, p.duration_s, p.seed, mass,
-                        reference=reference, progress=progress, should_stop=ctx.should_stop,
-                        knee_free=p.knee_free or None, leg_length_m=p.leg_length_m, rig=p.rig)
+        if entry["component"] != "hip":  # issue 14: knee, knee–ankle, foot on the replayed thigh
+            from workers.kinds._socket import simulate_socket_job
+            run_ = simulate_socket_job(ctx, p, recording, entry, mass, progress)
+        else:
+            run_ = simulate(trajectory, entry, p.speed_mps, p.controller, p.duration_s, p.seed, mass,
+                            reference=reference, progress=progress, should_stop=ctx.should_stop,
+                            knee_free=p.knee_free or None, leg_length_m=p.leg_length_m, rig=p.rig)
     except SimulationCancelled:
         raise JobCancelled("cancelled during the simulation") from None
     metrics = run_.metrics
@@ -89,7 +93,8 @@ def run(ctx: JobContext, p) -> dict:
     ctx.check_cancel()
     t_store = time.perf_counter()
     ctx.progress(0.92, "storing the simulated trial")
-    summary = {k: metrics[k] for k in ("tracking", "interface", "hip", "grf", "stance_percent", "rig") if k in metrics}
+    summary = {k: metrics[k] for k in ("tracking", "interface", "hip", "grf", "stance_percent", "rig", "knee", "ankle",
+                                        "leg_layout", "models") if k in metrics}
     with session_scope() as db:
         subject = db.scalar(select(Subject).where(Subject.code == p.subject))
         pros = db.scalar(select(Prosthesis).where(Prosthesis.slug == p.prosthesis))
@@ -97,6 +102,7 @@ def run(ctx: JobContext, p) -> dict:
                         speed_mps=p.speed_mps, prosthesis=pros, controller=p.controller, user_id=ctx.user_id,
                         produced_by_job_id=ctx.job_id, track=ctx.track, notes=f"PTSR replay of trial {capture_id}",
                         extra_meta={"capture_trial_id": capture_id, "seed": p.seed, "duration_s": p.duration_s,
+                                    **({"models": metrics["models"]} if metrics.get("models") else {}),
                                     "summary": summary, "symmetry": metrics.get("symmetry", [])})
     with session_scope() as db:
         trial_id = draft.insert(db).id
