@@ -41,6 +41,27 @@ def _latest_evaluation(db, m: TrainedModel) -> dict | None:
     return found
 
 
+def rig_runs(db, m: TrainedModel, limit: int = 200) -> list[dict[str, Any]]:
+    """Succeeded `simulate` runs of the OSL on the PTSR that used this model (issue 14), newest first,
+    with their knee and ankle RMSD against the replayed capture — which model walks best on the rig."""
+    key = "model_equilibrium" if m.kind == "equilibrium" else "model_impedance"
+    out = []
+    for job in db.scalars(select(Job).where(Job.kind == "simulate", Job.status == "succeeded").order_by(Job.id.desc())):
+        params = job.params or {}
+        if params.get(key) != m.id or not job.result:
+            continue
+        r = job.result
+        out.append({"job_id": job.id, "trial_id": r.get("trial_id"), "subject": params.get("subject"),
+                    "speed_mps": params.get("speed_mps"), "partner_model": params.get(
+                        "model_impedance" if key == "model_equilibrium" else "model_equilibrium"),
+                    "knee_rmsd_deg": (r.get("knee") or {}).get("rmsd_vs_reference_deg"),
+                    "ankle_rmsd_deg": (r.get("ankle") or {}).get("rmsd_vs_reference_deg"),
+                    "knee_peak_swing_deg": (r.get("knee") or {}).get("peak_flexion_swing_deg")})
+        if len(out) >= limit:
+            break
+    return out
+
+
 def model_view(db, m: TrainedModel, doc: dict) -> dict[str, Any]:
     metrics = doc.get("metrics") or {}
     train_job = db.get(Job, m.job_id) if m.job_id else None
@@ -68,7 +89,7 @@ def model_view(db, m: TrainedModel, doc: dict) -> dict[str, Any]:
                                                "Median over gait cycles with the 25–75 % band (paper Fig. 5)."))
     scalar_metrics = {k: v for k, v in metrics.items() if isinstance(v, (int, float, str)) and not isinstance(v, bool)}
     return {"figures": figures, "pearson_table": table, "evaluation": evaluation, "scalar_metrics": scalar_metrics,
-            "train_job": train_job, "artifact_labels": ARTIFACT_LABELS}
+            "train_job": train_job, "artifact_labels": ARTIFACT_LABELS, "rig_runs": rig_runs(db, m)}
 
 
 def paper_comparison(db, models: list[TrainedModel]) -> list[dict[str, Any]]:

@@ -358,7 +358,8 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
     rng = np.random.default_rng([int(seed), 14])
     roles = dict((r, (i, s)) for i, (r, s) in enumerate(leg.joint_roles))
     cols = {0: (K.R_HIP, K.R_HIPV), 1: (K.R_KNEE, K.R_KNEEV)}
-    thigh_deg = np.rad2deg(_angles_of(geo["Rt"])[:, 1])  # segment pitch, the OSL IMU's thigh angle (flexion −)
+    # the OSL's thigh angle (its IMU) is the socket's pitch from vertical, θ_thigh = −(hip flexion in the
+    # lab), the sign of gse.osl.conversion
     tcap = pel.time_s - pel.time_s[0]
     cmd_log = []
     noise_a = np.deg2rad(_a("angle_noise_deg"))
@@ -374,8 +375,9 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
             s[role] = sg * float(r[cols[i][0]]) + noise_a * rng.standard_normal()
             s[role + "_v"] = sg * float(r[cols[i][1]])
         s.setdefault("knee", 0.0); s.setdefault("knee_v", 0.0); s.setdefault("ankle", 0.0)
-        tc = float(np.mod(k * dtc, tcap[-1])) if tcap[-1] > 0 else 0.0
-        s["thigh_deg"] = -float(np.interp(tc, tcap, thigh_deg))
+        # the socket's measured pitch (the flange's, as the recording's orientation stream)
+        s["thigh_deg"] = float(np.rad2deg(r[K.R_ORI + 1] + ref.pelvis_mean_angles_rad[1])) \
+            + _a("angle_noise_deg") * rng.standard_normal()
         c = lc.step(k * dtc, s)
         if c is not None:
             cmd_log.append((k * dtc,) + tuple(float(x) for x in c))
