@@ -1,0 +1,94 @@
+"""Knee and knee–ankle prostheses through a real worker (issue 14): the 3R60 and the OSL's
+finite-state baseline from a capture, the OSL driven by two registry models on the rig, the model
+page listing its rig runs, and a model of the wrong kind refused before anything is queued."""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.conftest import wait_job
+
+
+@pytest.fixture
+def lab_any(sqlite_lab):
+    return sqlite_lab
+
+
+@pytest.fixture
+def h1_capture(client, users, tmp_path):
+    from gse.io import write_c3d
+    from gse.synth import demo_subject, synth_walk
+
+    path = tmp_path / "H1_1.0mps.c3d"
+    write_c3d(synth_walk(demo_subject("H1"), 1.0, 20.0, seed=11), path)
+    sid = client.get("/api/v1/subjects?code=H1", headers=users.h("viewer")).json()["items"][0]["id"]
+    r = client.post("/api/v1/trials", data={"subject_id": str(sid), "speed_mps": "1.0"},
+                    files=[("file", (path.name, path.read_bytes(), "application/octet-stream"))],
+                    headers=users.h("clinician"))
+    assert r.status_code == 201, r.text
+    return r.json()
+
+
+def _run(client, users, kind, params, timeout=300, role="researcher"):
+    r = client.post("/api/v1/jobs", json={"kind": kind, "params": params}, headers=users.h(role))
+    assert r.status_code == 201, r.text
+    done = wait_job(client, users.h("viewer"), r.json()["id"], timeout=timeout)
+    assert done["status"] == "succeeded", done["error"]
+    return done
+
+
+def test_knee_prostheses_on_the_rig_and_the_osl_with_registry_models(client, users, h1_capture, worker, tmp_path):
+    from gse.synth import write_benchmark
+
+    h = users.h("viewer")
+    res = _run(client, users, "simulate", {"subject": "H1", "prosthesis": "ottobock-3r60", "speed_mps": 1.0,
+                                           "controller": "position", "duration_s": 10, "seed": 1})["result"]
+    for j in ("knee", "ankle"):
+        assert {"angle_range_deg", "peak_flexion_swing_deg", "rmsd_vs_reference_deg"} <= set(res[j])
+        assert res[j]["rmsd_vs_reference_deg"] > 0
+    assert {"knee_angle", "ankle_angle"} <= {s["parameter"] for s in res["symmetry"]}
+    assert res["leg_layout"] == "knee" and res["trial_id"]
+
+    fsm = _run(client, users, "simulate", {"subject": "H1", "prosthesis": "osl-knee-ankle", "speed_mps": 1.0,
+                                           "controller": "position", "duration_s": 10, "seed": 1})["result"]
+    assert fsm["leg_controller"] == "osl-fsm" and "models" not in fsm
+
+    root = tmp_path / "camargo"
+    write_benchmark(root, n_subjects=4, speeds_mps=(0.8, 1.2), duration_s=10.0, seed=2)
+    _run(client, users, "import", {"kind": "camargo", "path": str(root)})
+    quick = {"epochs": 1, "max_windows": 1500, "seed": 1, "holdout_subjects": ["AB09"]}
+    eq = _run(client, users, "train", {"network": "equilibrium", **quick})["result"]["model_id"]
+    im = _run(client, users, "train", {"network": "impedance", **quick})["result"]["model_id"]
+
+    # the wrong kind, or models on a knee that has no motors: 422 before anything is queued
+    n_jobs = client.get("/api/v1/jobs", headers=users.h("admin")).json()["total"]
+    r = client.post("/api/v1/jobs", json={"kind": "simulate", "params": {
+        "subject": "H1", "prosthesis": "osl-knee-ankle", "model_equilibrium": im, "model_impedance": im}},
+        headers=users.h("researcher"))
+    assert r.status_code == 422 and "equilibrium" in r.json()["detail"]
+    r = client.post("/api/v1/jobs", json={"kind": "simulate", "params": {
+        "subject": "H1", "prosthesis": "ottobock-3r60", "model_equilibrium": eq, "model_impedance": im}},
+        headers=users.h("researcher"))
+    assert r.status_code == 422 and "OSL" in r.json()["detail"]
+    r = client.post("/api/v1/jobs", json={"kind": "simulate", "params": {
+        "subject": "H1", "prosthesis": "osl-knee-ankle", "model_equilibrium": eq}}, headers=users.h("researcher"))
+    assert r.status_code == 422
+    assert client.get("/api/v1/jobs", headers=users.h("admin")).json()["total"] == n_jobs
+
+    done = _run(client, users, "simulate", {"subject": "H1", "prosthesis": "osl-knee-ankle", "speed_mps": 1.0,
+                                            "controller": "position", "duration_s": 10, "seed": 1,
+                                            "model_equilibrium": eq, "model_impedance": im})
+    dnn = done["result"]
+    assert dnn["leg_controller"] == "osl-dnn" and dnn["models"] == {"equilibrium": eq, "impedance": im}
+    assert dnn["osl_commands"]["n"] > 300   # one command per 25 ms over 10 s
+    trial = client.get(f"/api/v1/trials/{dnn['trial_id']}", headers=h).json()
+    assert trial["prosthesis"] == "osl-knee-ankle"
+
+    r = client.post("/api/v1/auth/login", json={"email": "viewer@test.lab", "password": "viewer-password"})
+    assert r.status_code == 200
+    page = client.get(f"/models/{eq}")
+    assert page.status_code == 200
+    section = page.text[page.text.find('id="rig"'):]
+    section = section[:section.find("Downloads")]
+    assert f'href="/jobs/{done["id"]}"' in section, section
+    assert f"{dnn['knee']['rmsd_vs_reference_deg']:.2f}" in section
