@@ -429,6 +429,16 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
         metrics["fsm_transitions"] = [(round(a, 3), b) for a, b in lc.log[:400]]
     if cmd_log:
         cl = np.array(cmd_log)
+        # the commanded impedance as the OSL received it, at the sensor rate (as gse.osl.bypass stores it)
+        from gse.recording import Stream
+        d = np.pi / 180.0
+        rate = 1.0 / _a("sensor_period_s")
+        rec.add(Stream("impedance_stiffness", cl[:, [1, 4]] / d, ["k_knee", "k_ankle"], rate, "N·m/rad", "joint",
+                       float(cl[0, 0])))
+        rec.add(Stream("impedance_damping", cl[:, [2, 5]] / d, ["b_knee", "b_ankle"], rate, "N·m·s/rad", "joint",
+                       float(cl[0, 0])))
+        rec.add(Stream("equilibrium_angles", cl[:, [3, 6]] * d, ["theta_eq_knee", "theta_eq_ankle"], rate, "rad",
+                       "joint", float(cl[0, 0])))
         metrics["osl_commands"] = {"n": int(len(cl)), "columns": ["t_s", "k_knee", "b_knee", "theta_eq_knee",
                                                                   "k_ankle", "b_ankle", "theta_eq_ankle"],
                                    "mean": [float(v) for v in cl[:, 1:].mean(axis=0)]}

@@ -123,3 +123,38 @@ def test_hip_angles_from_a_real_capture_markers():
     knee = np.rad2deg(ang["knee_flexion"])
     # level walking: ≈ 40–50° of hip excursion, ≈ 55–65° of knee excursion (published normative ranges)
     assert 30.0 < np.ptp(hip) < 60.0 and 45.0 < np.ptp(knee) < 75.0
+
+
+@pytest.fixture(scope="module")
+def quick_models():
+    from gse.osl import EquilibriumModel, ImpedanceModel
+    from tests.unit.osl.walkers import benchmark
+    trials = benchmark(n_subjects=3, speeds=(0.8, 1.2), duration_s=10.0, seed=3)
+    eq = EquilibriumModel(epochs=1, max_windows=1500, seed=1).fit(trials, holdout_subjects=["AB03"])
+    imp = ImpedanceModel(epochs=1, max_windows=1500, seed=1).fit(trials, holdout_subjects=["AB03"])
+    return eq, imp
+
+
+def test_osl_driven_by_two_networks_on_the_papers_timing(cap, quick_models):
+    from gse.sim._thigh import simulate_socket
+    eq, imp = quick_models
+    run = simulate_socket(cap, prosthesis("osl-knee-ankle"), 1.0, 9.0, 1, H1_KG, reference=cap,
+                          model_equilibrium=eq, model_impedance=imp)
+    m = run.metrics
+    assert m["leg_controller"] == "osl-dnn"
+    for j in ("knee", "ankle"):
+        assert np.isfinite(m[j]["rmsd_vs_reference_deg"])
+    k = run.recording.stream("impedance_stiffness")
+    assert k.rate_hz == 200.0 and k.units == "N·m/rad"
+    t = k.time
+    # the command the OSL holds changes only when a command is sent (every 25 ms) ...
+    x = k.data[:, 0]
+    changed = t[1:][np.abs(np.diff(x)) > 0]
+    assert len(changed) > 50
+    phase = np.mod(changed + 1e-9, 0.025)
+    assert np.all((phase < 1e-6) | (phase > 0.025 - 1e-6))
+    # ... with Table I's stiffness range (knee 3–5, ankle 3–8 N·m/deg) from the network's 0–1 outputs
+    d = np.pi / 180.0
+    assert np.all((k.data[:, 0] * d >= 3.0 - 1e-6) & (k.data[:, 0] * d <= 5.0 + 1e-6))
+    assert np.all((k.data[:, 1] * d >= 3.0 - 1e-6) & (k.data[:, 1] * d <= 8.0 + 1e-6))
+    assert run.recording.has("equilibrium_angles") and run.recording.has("impedance_damping")
