@@ -476,6 +476,9 @@ def job_new_page(request: Request, db: SessionDep, viewer: PageViewer, kind: Ann
                              for s in db.scalars(select(Subject).where(Subject.id.in_(
                                  select(Trial.subject_id).where(Trial.source == "capture"))).order_by(Subject.code))],
         "hips": [{"value": p.slug, "label": p.name} for p in _prostheses(db, "hip")],
+        # simulate also takes knees, the OSL knee–ankle and a foot alone (issue 14)
+        "rig_prostheses": [{"value": p.slug, "label": f"{p.name} ({p.component})"}
+                           for c in ("hip", "knee", "knee-ankle", "foot") for p in _prostheses(db, c)],
         "captures": [{"value": t.id, "label": f"trial {t.id}: {t.subject.code}, {t.speed_mps or '?'} m/s"}
                      for t in db.scalars(select(Trial).where(Trial.source == "capture")
                                          .options(selectinload(Trial.subject)).order_by(Trial.id.desc()).limit(300))],

@@ -84,7 +84,8 @@ class SimulateParams(Params):
     subject: str = Field(min_length=1, max_length=32, description="subject code whose capture is replayed")
     trial: int | None = Field(default=None, ge=1, le=MAX_ID, description="capture trial id (default: the subject's capture "
                                                               "nearest speed_mps)")
-    prosthesis: str = Field(default="otto-7e7", min_length=1, max_length=64, description="hip prosthesis slug")
+    prosthesis: str = Field(default="otto-7e7", min_length=1, max_length=64,
+                            description="prosthesis slug: a hip, or a knee, knee-ankle or foot on the replayed thigh")
     speed_mps: float = Field(default=1.0, ge=0.1, le=2.5, description="treadmill speed")
     controller: Literal["position", "ann"] = Field(default="ann")
     duration_s: float = Field(default=25.0, ge=5.0, le=600.0, description="simulated time")

@@ -15,6 +15,7 @@ window.GSEJobForm = (() => {
   const KIND_CHOICES = {
     train: { subjects: "benchmark_subjects", holdout_subjects: "benchmark_subjects" },
     bypass: { trial: "benchmark_trials", model_equilibrium: "models_equilibrium", model_impedance: "models_impedance" },
+    simulate: { prosthesis: "rig_prostheses", model_equilibrium: "models_equilibrium", model_impedance: "models_impedance" },
   };
   const VALUE_LABELS = { ann: "ANN control (adaptive RBF network)", position: "direct position control",
     equilibrium: "equilibrium angle network", impedance: "impedance (stiffness, damping) network",

@@ -161,8 +161,12 @@ def test_bad_input_fails_at_once(walk_1mps):
         simulate(short, prosthesis("otto-7e7"), 1.0, "ann", 9.5, 1, H1_KG)
     with pytest.raises(ValueError):
         simulate(walk_1mps, prosthesis("otto-7e7"), 1.0, "pid", 9.5, 1, H1_KG)
-    with pytest.raises(SimulationError, match="not a hip"):
+    # a knee is simulated on the replayed thigh (issue 14), which needs the capture, not its pelvis alone
+    with pytest.raises(SimulationError, match="capture itself"):
         simulate(walk_1mps, prosthesis("ottobock-3r60"), 1.0, "ann", 9.5, 1, H1_KG)
+    from gse.prosthesis import build_leg
+    with pytest.raises(SimulationError, match="not a hip"):
+        build_leg({"slug": "x", "component": "ankle"}, prosthesis("ottobock-3r60"), prosthesis("ottobock-1c10"))
 
 
 def test_cancel_and_progress(walk_1mps):
