@@ -101,12 +101,6 @@ class SimulateParams(Params):
     model_equilibrium: int | None = Field(default=None, ge=1, le=MAX_ID, description="equilibrium model (osl-knee-ankle)")
     model_impedance: int | None = Field(default=None, ge=1, le=MAX_ID, description="impedance model (osl-knee-ankle)")
 
-    @model_validator(mode="after")
-    def _models_together(self):
-        if (self.model_equilibrium is None) != (self.model_impedance is None):
-            raise ValueError("model_equilibrium and model_impedance go together: give both or neither")
-        return self
-
 
 SOCKET_COMPONENTS = ("knee", "knee-ankle", "foot")
 
@@ -133,6 +127,9 @@ def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], fiel
 
 def _check_simulate(db: Any, p: SimulateParams) -> None:
     _check_subject_prosthesis(db, p.subject, [p.prosthesis], "prosthesis", ("hip",) + SOCKET_COMPONENTS)
+    if (p.model_equilibrium is None) != (p.model_impedance is None):
+        missing = "model_impedance" if p.model_impedance is None else "model_equilibrium"
+        raise _problem(missing, "model_equilibrium and model_impedance go together: give both or neither")
     if p.model_equilibrium is not None:
         from sqlalchemy import select
 

@@ -98,7 +98,11 @@ def test_a_study_fans_out_and_tabulates(client, users, h1_capture, worker):
 
 @pytest.mark.parametrize("params,field", [
     ({"subject": "H1", "prosthesis": "nope"}, "prosthesis"),
-    ({"subject": "H1", "prosthesis": "ottobock-3r60"}, "prosthesis"),
+    # a knee is simulated on the replayed thigh (issue 14); models drive only the OSL, and go in pairs
+    ({"subject": "H1", "prosthesis": "ottobock-3r60", "model_equilibrium": 1, "model_impedance": 2}, "model_equilibrium"),
+    ({"subject": "H1", "prosthesis": "osl-knee-ankle", "model_equilibrium": 1}, "model_impedance"),
+    ({"subject": "H1", "prosthesis": "osl-knee-ankle", "model_equilibrium": 998, "model_impedance": 999},
+     "model_equilibrium"),
     ({"subject": "NOBODY", "prosthesis": "otto-7e7"}, "subject"),
     ({"subject": "H1", "speed_mps": 3.0}, "speed_mps"),
     ({"subject": "H1", "speed_mps": 0.05}, "speed_mps"),
