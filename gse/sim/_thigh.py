@@ -15,7 +15,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-from scipy.ndimage import gaussian_filter1d
 
 import gse
 from gse.catalogue import prosthesis as catalogue_entry

@@ -8,7 +8,7 @@ import pytest
 from gse.catalogue import prosthesis
 from gse.errors import SimulationError
 from gse.prosthesis import build_leg
-from gse.sim import PelvicTrajectory, simulate
+from gse.sim import simulate
 from gse.sim import _kernels as K
 from gse.sim._thigh import OSL_FSM, THIGH_ASSUMPTIONS, capture_angles, socket_trajectory
 
