@@ -220,7 +220,7 @@ def simulate(trajectory, prosthesis, speed_mps: float, controller, duration_s: f
         from gse.sim._thigh import simulate_socket
         return simulate_socket(trajectory, prosthesis, speed_mps, duration_s, seed, subject_mass_kg,
                                reference=reference, progress=progress, should_stop=should_stop, foot=foot,
-                               preload_m=preload_m, rig=rig)
+                               preload_m=preload_m, rig=rig, controller=controller)
     wall0 = time.perf_counter()
     lp, ref, (prosthesis, ctrl, trajectory, knee, foot) = prepare(
         trajectory, prosthesis, speed_mps, controller, duration_s, seed, subject_mass_kg, knee=knee, foot=foot,
