@@ -171,7 +171,8 @@ class SimulateParams(Params):
     subject: str = Field(min_length=1, max_length=32, description="subject code whose capture is replayed")
     trial: int | None = Field(default=None, ge=1, le=MAX_ID, description="capture trial id (default: the subject's capture "
                                                               "nearest speed_mps)")
-    prosthesis: str = Field(default="otto-7e7", min_length=1, max_length=64, description="hip prosthesis slug")
+    prosthesis: str = Field(default="otto-7e7", min_length=1, max_length=64,
+                            description="prosthesis slug: a hip, or a knee, knee-ankle or foot on the replayed thigh")
     speed_mps: float = Field(default=1.0, ge=0.1, le=2.5, description="treadmill speed")
     controller: Literal["position", "ann"] = Field(default="ann")
     duration_s: float = Field(default=25.0, ge=5.0, le=600.0, description="simulated time")
@@ -196,6 +197,10 @@ class SimulateParams(Params):
     rig_overrides: dict[str, float] = Field(default_factory=dict, max_length=50,
                                             description="uncertain rig/leg parameters (gse.sim.uncertain_parameters) "
                                                         "set within their stated ranges")
+
+    # issue 14: the OSL knee–ankle driven by two trained OSL-DNN models (registry ids)
+    model_equilibrium: int | None = Field(default=None, ge=1, le=MAX_ID, description="equilibrium model (osl-knee-ankle)")
+    model_impedance: int | None = Field(default=None, ge=1, le=MAX_ID, description="impedance model (osl-knee-ankle)")
 
     @model_validator(mode="after")
     def _parts(self):
@@ -232,7 +237,11 @@ class SimulateBatchParams(Params):
                                                      "rig overrides")
 
 
-def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], field: str) -> None:
+SOCKET_COMPONENTS = ("knee", "knee-ankle", "foot")
+
+
+def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], field: str,
+                              components: tuple = ("hip",)) -> None:
     from sqlalchemy import select
 
     from backend.db.models import Prosthesis, Subject
@@ -244,8 +253,8 @@ def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], fiel
         p = db.scalar(select(Prosthesis).where(Prosthesis.slug == slug))
         if p is None:
             raise _problem(field, f"unknown prosthesis {slug!r}")
-        if p.component != "hip":
-            raise _problem(field, f"{slug} is a {p.component}, not a hip prosthesis")
+        if p.component not in components:
+            raise _problem(field, f"{slug} is a {p.component}, not a {' or '.join(components)} prosthesis")
         if s.mass_kg is not None and p.max_support_kg is not None and s.mass_kg > p.max_support_kg:
             raise _problem(field, f"subject {subject} ({s.mass_kg:g} kg) is heavier than the {p.max_support_kg:g} kg "
                                   f"{p.name} supports")
@@ -254,8 +263,21 @@ def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], fiel
 def _check_simulate(db: Any, p: SimulateParams) -> None:
     from backend.services.references import check_reference_id
 
-    _check_subject_prosthesis(db, p.subject, [p.prosthesis], "prosthesis")
+    _check_subject_prosthesis(db, p.subject, [p.prosthesis], "prosthesis", ("hip",) + SOCKET_COMPONENTS)
     check_reference_id(db, p.reference)
+    if (p.model_equilibrium is None) != (p.model_impedance is None):
+        missing = "model_impedance" if p.model_impedance is None else "model_equilibrium"
+        raise _problem(missing, "model_equilibrium and model_impedance go together: give both or neither")
+    if p.model_equilibrium is not None:
+        from sqlalchemy import select
+
+        from backend.db.models import Prosthesis
+
+        comp = db.scalar(select(Prosthesis.component).where(Prosthesis.slug == p.prosthesis))
+        if comp != "knee-ankle":
+            raise _problem("model_equilibrium", f"models drive the OSL knee–ankle only; {p.prosthesis} is a {comp}")
+        _check_model(db, p.model_equilibrium, "model_equilibrium", "equilibrium")
+        _check_model(db, p.model_impedance, "model_impedance", "impedance")
     if p.trial is not None:
         from backend.db.models import Subject, Trial
 
