@@ -349,6 +349,11 @@ class SensitivityOption(Params):
     batch_size: int = Field(default=25, ge=1, le=1000, description="runs per child job")
 
 
+class OslModels(Params):
+    equilibrium: int = Field(ge=1, le=MAX_ID, description="equilibrium model id")
+    impedance: int = Field(ge=1, le=MAX_ID, description="impedance model id")
+
+
 class StudyParams(Params):
     subject: str = Field(min_length=1, max_length=32)
     prostheses: list[str] = Field(default_factory=lambda: list(HDPS), min_length=1, max_length=10)
@@ -370,10 +375,17 @@ class StudyParams(Params):
     sensitivity: SensitivityOption | None = Field(default=None, description='rerun the grid with the uncertain rig '
                                                   'parameters drawn within their ranges, e.g. {"samples": 200}, '
                                                   'and rank the prostheses')
+    osl_models: list[OslModels] = Field(default_factory=list, max_length=5,
+                                        description='OSL knee–ankle arms driven by trained models, e.g. '
+                                                    '[{"equilibrium": 3, "impedance": 4}]: each pair adds runs at '
+                                                    'every speed and controller beside the prostheses')
 
     @model_validator(mode="after")
     def _ranges(self):
         _unique_parts(self.ann_parts)
+        pairs = [(m.equilibrium, m.impedance) for m in self.osl_models]
+        if len(set(pairs)) != len(pairs):
+            raise ValueError("osl_models must not repeat a pair")
         bad = [v for v in self.speeds_mps if not 0.1 <= v <= 2.5]
         if bad:
             raise ValueError(f"speeds_mps must lie in 0.1–2.5 m/s (got {bad})")
@@ -383,9 +395,25 @@ class StudyParams(Params):
 
 
 def _check_study(db: Any, p: StudyParams) -> None:
+    from sqlalchemy import select
+
+    from backend.db.models import Prosthesis
     from backend.services.references import check_reference_id
 
-    _check_subject_prosthesis(db, p.subject, p.prostheses, "prostheses")
+    _check_subject_prosthesis(db, p.subject, p.prostheses, "prostheses", ("hip",) + SOCKET_COMPONENTS)
+    if p.ablation or p.sensitivity is not None:
+        legs = [s for s in p.prostheses
+                if db.scalar(select(Prosthesis.component).where(Prosthesis.slug == s)) != "hip"] \
+            + (["osl-knee-ankle (osl_models)"] if p.osl_models else [])
+        if legs:
+            what = "ablation" if p.ablation else "sensitivity"
+            raise _problem(what, f"{what} studies the ANN's parts and the rig's uncertainty on hip prostheses; "
+                                 f"{', '.join(legs)} {'is' if len(legs) == 1 else 'are'} not a hip prosthesis")
+    if p.osl_models:
+        _check_subject_prosthesis(db, p.subject, ["osl-knee-ankle"], "osl_models", ("knee-ankle",))
+        for i, m in enumerate(p.osl_models):
+            _check_model(db, m.equilibrium, f"osl_models.{i}.equilibrium", "equilibrium")
+            _check_model(db, m.impedance, f"osl_models.{i}.impedance", "impedance")
     check_reference_id(db, p.reference)
     if not p.allow_unsuitable:
         _check_suitable(db, p.subject, [(v, None) for v in p.speeds_mps])
@@ -439,6 +467,29 @@ def _check_model(db: Any, model_id: int, field: str, kind: str | None = None) ->
         raise _problem(field, f"model {model_id} does not exist")
     if kind is not None and m.kind != kind:
         raise _problem(field, f"model {model_id} is an {m.kind} model; {field} needs an {kind} model")
+    if kind is not None:
+        _check_model_channels(m, field)
+
+
+def _check_model_channels(m: Any, field: str) -> None:
+    """A model drives the OSL only on the channels its network reads (eq. 6 inputs, Table I outputs):
+    one trained or restored with other channels is refused, naming them."""
+    from gse.osl.conversion import NETWORK_CHANNELS, WINDOW
+
+    want_in, want_out = NETWORK_CHANNELS[m.kind]
+    arch = m.architecture or {}
+    ins, outs = list(arch.get("inputs") or []), list(arch.get("outputs") or [])
+    if ins and ins != list(want_in):
+        extra = [c for c in ins if c not in want_in]
+        raise _problem(field, f"model {m.id} was trained on the channels {', '.join(ins)}; an {m.kind} model on the "
+                              f"OSL reads {', '.join(want_in)}"
+                              + (f" (the rig's OSL has no {', '.join(extra)} sensor)" if extra else ""))
+    if outs and outs != list(want_out):
+        raise _problem(field, f"model {m.id} predicts {', '.join(outs)}; an {m.kind} model on the OSL must predict "
+                              f"{', '.join(want_out)}")
+    if arch.get("window") not in (None, WINDOW):
+        raise _problem(field, f"model {m.id} reads windows of {arch['window']} samples; the OSL's predictor streams "
+                              f"windows of {WINDOW}")
 
 
 class EvaluateParams(Params):

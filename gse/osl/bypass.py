@@ -47,7 +47,7 @@ from scipy.ndimage import gaussian_filter1d
 
 import gse
 from gse.errors import ModelError, SimulationError
-from gse.osl.conversion import GRAVITY, RATE_HZ, heel_strikes_from_load, osl_signals
+from gse.osl.conversion import GRAVITY, PAPER_BYPASS_RMSD_DEG, RATE_HZ, heel_strikes_from_load, osl_signals
 from gse.osl.evaluation import gait_cycles
 from gse.osl.streaming import StreamingPredictor
 from gse.osl.training import Cancelled, EquilibriumModel, ImpedanceModel
@@ -55,7 +55,7 @@ from gse.recording import GaitEvent, Recording, Stream
 
 STEP_FACTORS = {"self": 1.0, "long": 1.2, "short": 0.8}
 # Table II of the paper: RMSD [deg] against the benchmark for bypass subjects AB1, AB2, AB3
-PAPER_RMSD_DEG = {"thigh": (11.53, 14.71, 6.84), "knee": (9.59, 15.33, 6.44), "ankle": (5.79, 5.41, 7.17)}
+PAPER_RMSD_DEG = PAPER_BYPASS_RMSD_DEG
 SENSOR_PERIOD_S = 0.005
 IMPEDANCE_PERIOD_S = 0.015
 COMMAND_PERIOD_S = 0.025

@@ -45,6 +45,14 @@ IMPEDANCE_RANGES = {"k_knee": (3.0, 5.0), "k_ankle": (3.0, 8.0), "b_knee": (0.05
 IMPEDANCE_OUTPUTS = ("k_knee", "k_ankle", "b_knee", "b_ankle")
 EQUILIBRIUM_OUTPUTS = ("theta_eq_knee", "theta_eq_ankle")
 INPUTS = ("fz", "thigh", "knee", "ankle")
+EQUILIBRIUM_INPUTS = ("fz", "thigh")
+WINDOW = 50  # samples of 5 ms = 250 ms, the networks' input window
+# the OSL-DNN paper's bypass test, Table II: RMSD (deg) per able-bodied subject AB1, AB2, AB3
+PAPER_BYPASS_RMSD_DEG = {"thigh": (11.53, 14.71, 6.84), "knee": (9.59, 15.33, 6.44), "ankle": (5.79, 5.41, 7.17)}
+# what each network reads and predicts (gse.osl.networks builds them from this; the API checks a
+# registry model against it without importing torch)
+NETWORK_CHANNELS = {"equilibrium": (EQUILIBRIUM_INPUTS, EQUILIBRIUM_OUTPUTS),
+                    "impedance": (INPUTS, IMPEDANCE_OUTPUTS)}
 
 # The benchmark's ``ik`` columns (OpenSim names and signs) and the canonical ``joint_angles`` ones
 _IK_COLUMNS = {"thigh": "hip_flexion_r", "knee": "knee_angle_r", "ankle": "ankle_angle_r"}

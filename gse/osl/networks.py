@@ -28,8 +28,7 @@ from numba import njit
 from torch import nn
 
 from gse.errors import ModelError
-
-WINDOW = 50
+from gse.osl.conversion import NETWORK_CHANNELS, WINDOW
 UNITS = 10
 NOISE_SIGMA = 0.01
 
@@ -330,16 +329,14 @@ class EquilibriumNet(_OSLNet):
     """(F_z, θ_thigh) windows → knee and ankle angle 100 ms ahead, eq.-6 units."""
 
     kind = "equilibrium"
-    inputs = ("fz", "thigh")
-    outputs = ("theta_eq_knee", "theta_eq_ankle")
+    inputs, outputs = NETWORK_CHANNELS["equilibrium"]
 
 
 class ImpedanceNet(_OSLNet):
     """(F_z, θ_thigh, θ_knee, θ_ankle) windows → k_knee, k_ankle, b_knee, b_ankle at t, in [0, 1]."""
 
     kind = "impedance"
-    inputs = ("fz", "thigh", "knee", "ankle")
-    outputs = ("k_knee", "k_ankle", "b_knee", "b_ankle")
+    inputs, outputs = NETWORK_CHANNELS["impedance"]
 
 
 NETWORKS = {"equilibrium": EquilibriumNet, "impedance": ImpedanceNet}
