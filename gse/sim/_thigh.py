@@ -36,8 +36,11 @@ THIGH_ASSUMPTIONS = {
     "impedance_period_s": {"value": 0.015, "source": "OSL-DNN paper II-E: impedance parameters every 15 ms"},
     "command_period_s": {"value": 0.025, "source": "OSL-DNN paper II-E: parameters reach the OSL every 25 ms"},
     "inference_latency_s": {"value": 0.007, "source": "OSL-DNN paper II-D-2: the two DNNs take about 7 ms"},
-    "load_noise_n": {"value": 5.0, "source": "as gse.osl.bypass: load-cell noise"},
-    "angle_noise_deg": {"value": 0.2, "source": "as gse.osl.bypass: encoder/IMU noise"},
+    "load_noise_n": {"value": 5.0, "source": "as gse.osl.bypass: load-cell noise (realistic rig only)"},
+    "angle_noise_deg": {"value": 0.2, "source": "as gse.osl.bypass: encoder/IMU noise (realistic rig only)"},
+    "sensor_latency_periods": {"value": 1, "source": "OSL-DNN paper II-E: the OSL's sensor data are parsed every "
+                               "5 ms, so the controller acts on a reading up to one period old; the whole period is "
+                               "taken (realistic rig only; the ideal rig reads the present sample)"},
 }
 
 # The opensourceleg library's FSM walking example (Neurobionics Lab, knee–ankle OSL), gains as
@@ -361,7 +364,11 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
     # lab), the sign of gse.osl.conversion
     tcap = pel.time_s - pel.time_s[0]
     cmd_log = []
-    noise_a = np.deg2rad(_a("angle_noise_deg"))
+    real_sensors = lp.rig.name == "realistic" or bool(lp.rig.parts)
+    noise_scale = 1.0 if real_sensors else 0.0
+    lag = int(_a("sensor_latency_periods")) if real_sensors else 0
+    noise_a = noise_scale * np.deg2rad(_a("angle_noise_deg"))
+    readings: list[dict] = []
     lc.step(0.0, {"load_n": 0.0, "knee": 0.0, "knee_v": 0.0, "ankle": 0.0, "thigh_deg": 0.0})
     k = 0
     while k < n:
@@ -369,15 +376,19 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
         run_loop(lp, progress if k % 1000 == 0 else None, should_stop if k % 50 == 0 else None, poll_every=every, until=k1)
         k = k1
         r = lp.rec[k - 1]
-        s = {"load_n": float(r[K.R_GRF + 2]) + _a("load_noise_n") * rng.standard_normal()}
+        s = {"load_n": float(r[K.R_GRF + 2]) + noise_scale * _a("load_noise_n") * rng.standard_normal()}
         for role, (i, sg) in roles.items():
             s[role] = sg * float(r[cols[i][0]]) + noise_a * rng.standard_normal()
             s[role + "_v"] = sg * float(r[cols[i][1]])
         s.setdefault("knee", 0.0); s.setdefault("knee_v", 0.0); s.setdefault("ankle", 0.0)
         # the socket's measured pitch (the flange's, as the recording's orientation stream)
         s["thigh_deg"] = float(np.rad2deg(r[K.R_ORI + 1] + ref.pelvis_mean_angles_rad[1])) \
-            + _a("angle_noise_deg") * rng.standard_normal()
-        c = lc.step(k * dtc, s)
+            + noise_scale * _a("angle_noise_deg") * rng.standard_normal()
+        readings.append(s)
+        # the controller acts on the reading ``lag`` sensor periods old (the OSL's parse period)
+        c = lc.step(k * dtc, readings[-1 - lag] if len(readings) > lag else readings[0])
+        if len(readings) > lag + 1:
+            readings.pop(0)
         if c is not None:
             cmd_log.append((k * dtc,) + tuple(float(x) for x in c))
     wall = time.perf_counter() - wall0
@@ -403,6 +414,9 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
             ref_side = {}
     metrics["leg_layout"] = comp
     metrics["leg_controller"] = lc.name
+    metrics["leg_sensors"] = {"period_s": _a("sensor_period_s"), "latency_s": lag * _a("sensor_period_s"),
+                              "load_noise_n": noise_scale * _a("load_noise_n"),
+                              "angle_noise_deg": noise_scale * _a("angle_noise_deg")}
     metrics["leg_joints"] = [r for r, _ in leg.joint_roles]
     metrics["symmetry"] = [row for row in metrics.get("symmetry", []) if not row["parameter"].startswith("hip")]
     for role, (i, sg) in roles.items():

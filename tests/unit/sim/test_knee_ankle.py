@@ -91,6 +91,25 @@ def test_osl_finite_state_baseline_cycles_its_phases(cap):
     np.testing.assert_array_equal(run.records, again.records)
 
 
+def test_the_osl_senses_through_the_realistic_rigs_noise_and_latency(cap, monkeypatch):
+    """Realistic rig: the OSL's controller acts on readings one 5 ms sensor period old, with load-cell and
+    angle noise; the ideal rig reads the present sample without noise. Each part changes the run."""
+    real = simulate(cap, prosthesis("osl-knee-ankle"), 1.0, "position", 10.0, 2, H1_KG, reference=cap).metrics
+    assert real["leg_sensors"] == {"period_s": 0.005, "latency_s": 0.005, "load_noise_n": 5.0, "angle_noise_deg": 0.2}
+    ideal = simulate(cap, prosthesis("osl-knee-ankle"), 1.0, "position", 10.0, 2, H1_KG, reference=cap,
+                     rig="ideal").metrics
+    assert ideal["leg_sensors"]["latency_s"] == 0 and ideal["leg_sensors"]["load_noise_n"] == 0
+    monkeypatch.setitem(THIGH_ASSUMPTIONS, "sensor_latency_periods", {"value": 0, "source": "test"})
+    no_lag = simulate(cap, prosthesis("osl-knee-ankle"), 1.0, "position", 10.0, 2, H1_KG, reference=cap).metrics
+    assert no_lag["leg_sensors"]["latency_s"] == 0
+    t_real = [t for t, _ in real["fsm_transitions"]]
+    t_no_lag = [t for t, _ in no_lag["fsm_transitions"]]
+    # the same noise draws, so the phase changes differ only by the lag: later by up to a few periods
+    n = min(len(t_real), len(t_no_lag), 8)
+    d = np.array(t_real[:n]) - np.array(t_no_lag[:n])
+    assert np.all(d >= -1e-9) and np.any(d > 0) and np.all(d < 0.05), d
+
+
 def test_foot_alone(cap):
     m = simulate(cap, prosthesis("ottobock-1c10"), 1.0, "position", 9.0, 1, H1_KG, reference=cap).metrics
     assert m["leg_layout"] == "foot" and "knee" not in m
