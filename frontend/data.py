@@ -225,6 +225,12 @@ class Run:
     trial: Trial | None
     metrics: dict[str, Any] = field(default_factory=dict)  # the run's summary: tracking, interface, hip, grf, …
     symmetry: list[dict] = field(default_factory=list)
+    models: tuple[int, int] | None = None  # the OSL's trained models (equilibrium, impedance), if any
+
+    @property
+    def arm(self) -> tuple:
+        """What a study compares: the prosthesis, and for the OSL the models that drove it."""
+        return (self.prosthesis, self.models or ())
 
     @property
     def label(self) -> str:
@@ -250,8 +256,15 @@ def _run_from_trial(t: Trial, names: dict[str, str], result: dict | None = None)
             if k in result:
                 metrics.setdefault(k, result[k])
     slug = t.prosthesis.slug if t.prosthesis else "?"
-    return Run(slug, names.get(slug, slug), float(t.speed_mps or 0.0), t.controller or "", t, metrics,
-               list(meta.get("symmetry") or (result or {}).get("symmetry") or []))
+    m = meta.get("models") or (result or {}).get("models")
+    models = (m.get("equilibrium"), m.get("impedance")) if m else None
+    return Run(slug, arm_name(names.get(slug, slug), models), float(t.speed_mps or 0.0), t.controller or "", t,
+               metrics, list(meta.get("symmetry") or (result or {}).get("symmetry") or []), models)
+
+
+def arm_name(name: str, models: tuple | None) -> str:
+    """A prosthesis's display name, with the trained models that drove it (the OSL)."""
+    return f"{name} with models {models[0]} & {models[1]}" if models else name
 
 
 def study_runs(db: Session, job: Job) -> list[Run]:
@@ -266,8 +279,10 @@ def study_runs(db: Session, job: Job) -> list[Run]:
             runs.append(_run_from_trial(t, names, kid.result if kid else None))
         else:
             res = kid.result if kid and kid.result else {}
-            runs.append(Run(r["prosthesis"], names.get(r["prosthesis"], r["prosthesis"]), float(r["speed_mps"]),
-                            r["controller"], None, res, res.get("symmetry", [])))
+            m = r.get("models") or res.get("models")
+            models = (m.get("equilibrium"), m.get("impedance")) if m else None
+            runs.append(Run(r["prosthesis"], arm_name(names.get(r["prosthesis"], r["prosthesis"]), models),
+                            float(r["speed_mps"]), r["controller"], None, res, res.get("symmetry", []), models))
     return runs
 
 
@@ -288,6 +303,24 @@ def latest_runs(db: Session, slugs: list[str], controller: str | None, subject_c
             seen[key] = _run_from_trial(t, names)
     order = {s: i for i, s in enumerate(slugs)}
     return sorted(seen.values(), key=lambda r: (r.speed_mps, order.get(r.prosthesis, 99), r.controller))
+
+
+def latest_leg_runs(db: Session, subject_code: str | None = None, speed_mps: float | None = None) -> list[Run]:
+    """The newest simulated trial per arm (knee, foot or knee–ankle prosthesis, and the OSL's models),
+    speed and robot controller."""
+    names = _names(db)
+    stmt = (select(Trial).join(Prosthesis, Prosthesis.id == Trial.prosthesis_id)
+            .where(Trial.source == "simulated", Prosthesis.component != "hip")
+            .options(selectinload(Trial.subject), selectinload(Trial.prosthesis)).order_by(Trial.id.desc()).limit(500))
+    if subject_code:
+        stmt = stmt.join(Subject, Subject.id == Trial.subject_id).where(Subject.code == subject_code)
+    seen: dict[tuple, Run] = {}
+    for t in db.scalars(stmt):
+        r = _run_from_trial(t, names)
+        if speed_mps is not None and round(r.speed_mps, 2) != speed_mps:
+            continue
+        seen.setdefault((r.arm, round(r.speed_mps, 2), r.controller), r)
+    return sorted(seen.values(), key=lambda r: (r.speed_mps, r.arm, r.controller))
 
 
 def speeds(runs: list[Run]) -> list[float]:

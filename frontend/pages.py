@@ -106,6 +106,42 @@ templates.env.filters["pval"] = _pval
 templates.env.filters["param_value"] = _param_value
 templates.env.globals["param_label"] = lambda k: PARAM_LABELS.get(k, k.replace("_", " ").capitalize())
 templates.env.globals["kind_title"] = lambda k: KIND_TITLES.get(k, k)
+
+
+def job_what(j: dict) -> str:
+    """What a job does, in a clinician's words: a simulation by its grid cell ("Helix3D · 1.0 m/s · ANN
+    control"), a study by its grid, a training by its network; other kinds by their title."""
+    from gse.catalogue import prostheses
+
+    names = {p["slug"]: p["name"] for p in prostheses()}
+    p, kind = j.get("params") or {}, j.get("kind")
+    name = lambda slug: names.get(slug, slug)  # noqa: E731
+    try:
+        if kind == "simulate":
+            parts = [name(p.get("prosthesis", "otto-7e7")), _num(float(p.get("speed_mps", 1.0)), 1, "m/s"),
+                     data.controller_name(p.get("controller", "position"))]
+            if p.get("model_equilibrium"):
+                parts.append(f"models {p['model_equilibrium']} & {p.get('model_impedance')}")
+            if p.get("ann_parts") is not None:
+                parts.append("ANN parts: " + (", ".join(p["ann_parts"]) or "none"))
+            return "Test run: " + " · ".join(parts) + (f" · subject {p['subject']}" if p.get("subject") else "")
+        if kind == "simulate_batch":
+            return (f"Batch of {len(p.get('variants') or [])} runs: {name(p.get('prosthesis', 'otto-7e7'))} · "
+                    f"{_num(float(p.get('speed_mps', 1.0)), 1, 'm/s')}")
+        if kind == "study":
+            pros = p.get("prostheses") or ["otto-7e7", "helix-3d", "rcm-hdp"]
+            arms = len(pros) + len(p.get("osl_models") or [])
+            return (f"Study of {p.get('subject', '?')}: {arms} prosthes{'is' if arms == 1 else 'es'} × "
+                    f"{len(p.get('speeds_mps') or [0.5, 1.0, 1.2])} speeds × {len(p.get('controllers') or [1, 2])} "
+                    f"controllers")
+        if kind == "train":
+            return f"Train the {p.get('network', '?')} network"
+    except (TypeError, ValueError):
+        pass
+    return KIND_TITLES.get(kind, kind)
+
+
+templates.env.globals["job_what"] = job_what
 templates.env.filters["when"] = _when
 templates.env.filters["json_script"] = safety.json_script  # the only way to put JSON in a <script>
 templates.env.filters["tojson"] = safety.json_text  # a plain string: autoescaped in attributes and text
@@ -338,7 +374,8 @@ def compare_page(request: Request, db: SessionDep, viewer: PageViewer,
         figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, ctrl))
     subjects = list(db.scalars(select(Subject.code).where(Subject.id.in_(
         select(Trial.subject_id).where(Trial.source == "simulated"))).order_by(Subject.code)))
-    return render(request, "compare.html", viewer, hips=hips, chosen=chosen, controller=ctrl, subject=subject,
+    legs = panels.leg_rows(data.latest_leg_runs(db, subject or None, sp))
+    return render(request, "compare.html", viewer, hips=hips, chosen=chosen, controller=ctrl, subject=subject, legs=legs,
                   subjects=subjects, runs=runs, figures=figs, table=panels.interface_table(runs, ctrl),
                   si_rows=panels.si_table(runs, ctrl), reductions=panels.reductions(runs),
                   paper=panels.PAPER_REDUCTION_1MPS, speeds=all_speeds, speed=sp,
@@ -618,6 +655,7 @@ def study_context(db, job: Job) -> dict:
             "si_rows": panels.si_table(runs, "ann"), "si_rows_position": panels.si_table(runs, "position"),
             "reductions": panels.reductions(runs, job.result), "paper": panels.PAPER_REDUCTION_1MPS,
             "ablation": panels.ablation(job.result, names), "ranking": panels.ranking(job.result, names),
+            "legs": panels.leg_comparison(job.result, names),
             "prosthesis_names": [names.get(x, x) for x in params.get("prostheses") or []], "prosthesis_label": names,
             "controller_names": [data.controller_name(c) for c in params.get("controllers") or []]}
 

@@ -258,8 +258,8 @@ def tracking_figures(db: Session, runs: list[Run]) -> list[Figure]:
     with_trials = [r for r in runs if r.trial is not None]
     if with_trials:
         target = min({r.speed_mps for r in with_trials}, key=lambda s: abs(s - 1.0))
-        first = next(r.prosthesis for r in with_trials if r.speed_mps == target)
-        pair = [r for r in with_trials if r.speed_mps == target and r.prosthesis == first]
+        first = next(r.arm for r in with_trials if r.speed_mps == target)
+        pair = [r for r in with_trials if r.speed_mps == target and r.arm == first]
         series = []
         for r in sorted(pair, key=lambda r: r.controller != "position"):
             e = data.tracking_error(r.trial)
@@ -287,29 +287,36 @@ def interface_table(runs: list[Run], controller: str | None = None) -> dict[str,
 
 def reductions(runs: list[Run], study_result: dict | None = None) -> list[dict]:
     """ANN against direct position control: % reduction of the RMSE per axis (study's own table when given)."""
-    slug_order: dict[str, int] = {}
+    slug_order: dict[tuple, int] = {}
     for r in runs:
-        slug_order.setdefault(r.prosthesis, len(slug_order))
+        slug_order.setdefault(r.arm, len(slug_order))
+
+    def arm(row: dict) -> tuple:
+        m = row.get("models")
+        return (row["prosthesis"], (m["equilibrium"], m["impedance"]) if m else ())
 
     def key(row: dict):
-        return round(float(row["speed_mps"]), 2), slug_order.get(row["prosthesis"], 99)
+        return round(float(row["speed_mps"]), 2), slug_order.get(arm(row), 99)
 
     if study_result and study_result.get("reductions"):
-        names = {r.prosthesis: r.prosthesis_name for r in runs}
-        return sorted(({**row, "prosthesis_name": names.get(row["prosthesis"], row["prosthesis"])}
+        names = {r.arm: r.prosthesis_name for r in runs}
+        return sorted(({**row, "prosthesis_name": names.get(arm(row), row["prosthesis"])}
                        for row in study_result["reductions"]), key=key)
-    by = {(r.prosthesis, round(r.speed_mps, 2), r.controller): r for r in runs}
+    by = {(r.arm, round(r.speed_mps, 2), r.controller): r for r in runs}
     out = []
-    for (p, s, c), r in sorted(by.items()):
-        if c != "ann" or (p, s, "position") not in by:
+    for (a, s, c), r in sorted(by.items()):
+        if c != "ann" or (a, s, "position") not in by:
             continue
-        b = by[(p, s, "position")]
+        b = by[(a, s, "position")]
+        p = r.prosthesis
         tp, tb = r.metrics.get("tracking") or {}, b.metrics.get("tracking") or {}
         if not tp or not tb:
             continue
         pos = {a: 100.0 * (1 - tp["position_rmse_m"][a] / tb["position_rmse_m"][a]) for a in "xyz"}
         vel = {a: 100.0 * (1 - tp["velocity_rmse_mps"][a] / tb["velocity_rmse_mps"][a]) for a in "xyz"}
-        out.append({"prosthesis": p, "prosthesis_name": r.prosthesis_name, "speed_mps": s, "position_percent": pos,
+        out.append({"prosthesis": p, **({"models": {"equilibrium": r.models[0], "impedance": r.models[1]}}
+                                        if r.models else {}),
+                    "prosthesis_name": r.prosthesis_name, "speed_mps": s, "position_percent": pos,
                     "velocity_percent": vel, "p_value": None})
     return sorted(out, key=key)
 
@@ -361,6 +368,47 @@ def ablation(study_result: dict | None, names: dict[str, str]) -> list[dict]:
     return [{**r, "prosthesis_name": names.get(r["prosthesis"], r["prosthesis"]),
              "parts_label": " + ".join(ANN_PART_LABELS.get(x, x) for x in r.get("parts") or []) or "none"}
             for r in rows]
+
+
+LEG_CONTROLLER_LABELS = {"passive-3r60": "passive hydraulics (swing and stance)",
+                         "passive-foot": "passive foot on a locked knee", "osl-fsm": "finite-state impedance",
+                         "osl-dnn": "learned impedance (OSL-DNN)"}
+
+
+def leg_comparison(study_result: dict | None, names: dict[str, str]) -> dict:
+    """Knee, foot and knee–ankle arms of a study side by side, with the OSL-DNN paper's bypass RMSDs."""
+    from frontend.data import arm_name
+
+    res = study_result or {}
+    rows = []
+    for r in res.get("leg_table") or []:
+        m = r.get("models")
+        rows.append({**r, "prosthesis_name": arm_name(names.get(r["prosthesis"], r["prosthesis"]),
+                                                      (m["equilibrium"], m["impedance"]) if m else None),
+                     "leg_controller_name": LEG_CONTROLLER_LABELS.get(r.get("leg_controller") or "",
+                                                                       r.get("leg_controller") or "–"),
+                     "knee": r.get("knee") or {}, "ankle": r.get("ankle") or {}})
+    return {"rows": rows, "paper": (res.get("paper") or {}).get("osl_bypass_rmsd_deg")}
+
+
+def leg_rows(runs: list[Run]) -> dict:
+    """The leg table of :func:`leg_comparison` from stored runs (the comparison page)."""
+    rows = []
+    for r in runs:
+        m = r.metrics
+        si = {e["parameter"]: e.get("si_percent_mean") for e in r.symmetry}
+        row = {"prosthesis": r.prosthesis, "prosthesis_name": r.prosthesis_name, "speed_mps": r.speed_mps,
+               "controller": r.controller, "trial_id": r.trial.id if r.trial else None,
+               "leg_controller_name": LEG_CONTROLLER_LABELS.get(m.get("leg_controller") or "",
+                                                                 m.get("leg_controller") or "–"),
+               "grf_peak_n": (m.get("grf") or {}).get("peak_n"), "stance_percent": m.get("stance_percent"),
+               "interface_fz_n": ((m.get("interface") or {}).get("mean") or {}).get("fz_n")}
+        for j in ("knee", "ankle"):
+            row[j] = {**(m.get(j) or {}), "si_percent": si.get(f"{j}_angle")}
+        rows.append(row)
+    from gse.osl.conversion import PAPER_BYPASS_RMSD_DEG as PAPER_RMSD_DEG
+
+    return {"rows": rows, "paper": {j: list(v) for j, v in PAPER_RMSD_DEG.items()} if rows else None}
 
 
 def ranking(study_result: dict | None, names: dict[str, str]) -> dict:

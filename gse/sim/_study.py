@@ -20,6 +20,20 @@ def _paired_p(a, b) -> float | None:
     return float(stats.ttest_rel(a, b).pvalue)
 
 
+def models_key(run: dict) -> tuple | None:
+    """The (equilibrium, impedance) model ids that drove a run's OSL, or None: an OSL run driven by
+    trained models is its own arm of a study beside the same prosthesis's finite-state runs."""
+    m = run.get("models")
+    if not m:
+        return None
+    return (m.get("equilibrium"), m.get("impedance"))
+
+
+def _arm(r: dict) -> dict:
+    k = models_key(r)
+    return {"models": {"equilibrium": k[0], "impedance": k[1]}} if k else {}
+
+
 def study_tables(runs: list[dict]) -> dict:
     """``runs``: metrics dicts of `simulate` (with prosthesis, speed_mps, controller and per_stride).
 
@@ -30,12 +44,12 @@ def study_tables(runs: list[dict]) -> dict:
     """
     by = {}
     for r in runs:
-        by[(r["prosthesis"], float(r["speed_mps"]), r["controller"])] = r
+        by[(r["prosthesis"], models_key(r) or (), float(r["speed_mps"]), r["controller"])] = r
     reductions = []
-    for (p, s, c), r in sorted(by.items()):
-        if c != "ann" or (p, s, "position") not in by:
+    for (p, m, s, c), r in sorted(by.items()):
+        if c != "ann" or (p, m, s, "position") not in by:
             continue
-        b = by[(p, s, "position")]
+        b = by[(p, m, s, "position")]
         pos = {a: 100.0 * (1 - r["tracking"]["position_rmse_m"][a] / b["tracking"]["position_rmse_m"][a]) for a in AXES}
         vel = {a: 100.0 * (1 - r["tracking"]["velocity_rmse_mps"][a] / b["tracking"]["velocity_rmse_mps"][a]) for a in AXES}
         nb = np.linalg.norm([b["per_stride"]["position_rmse_m"][a] for a in AXES], axis=0)
@@ -43,21 +57,55 @@ def study_tables(runs: list[dict]) -> dict:
         nbv = np.linalg.norm([b["per_stride"]["velocity_rmse_mps"][a] for a in AXES], axis=0)
         nav = np.linalg.norm([r["per_stride"]["velocity_rmse_mps"][a] for a in AXES], axis=0)
         reductions.append({
-            "prosthesis": p, "speed_mps": s, "position_percent": pos, "velocity_percent": vel,
+            "prosthesis": p, **_arm(r), "speed_mps": s, "position_percent": pos, "velocity_percent": vel,
             "position_percent_mean": float(np.mean(list(pos.values()))),
             "velocity_percent_mean": float(np.mean(list(vel.values()))),
             "p_value": _paired_p(nb, na), "p_value_velocity": _paired_p(nbv, nav),
             "p_values": {a: _paired_p(b["per_stride"]["position_rmse_m"][a], r["per_stride"]["position_rmse_m"][a])
                          for a in AXES},
             "n_strides": int(min(len(nb), len(na)))})
-    interface = [{"prosthesis": p, "speed_mps": s, "controller": c, "mean": dict(r["interface"]["mean"]),
+    interface = [{"prosthesis": p, **_arm(r), "speed_mps": s, "controller": c, "mean": dict(r["interface"]["mean"]),
                   "sd": dict(r["interface"]["sd"]), "frame": r["interface"].get("frame", "sensor")}
-                 for (p, s, c), r in sorted(by.items())]
+                 for (p, m, s, c), r in sorted(by.items())]
     symmetry = []
-    for (p, s, c), r in sorted(by.items()):
+    for (p, m, s, c), r in sorted(by.items()):
         for e in r.get("symmetry", []):
-            symmetry.append({"prosthesis": p, "speed_mps": s, "controller": c, **e})
-    return {"reductions": reductions, "interface_table": interface, "symmetry_table": symmetry}
+            symmetry.append({"prosthesis": p, **_arm(r), "speed_mps": s, "controller": c, **e})
+    out = {"reductions": reductions, "interface_table": interface, "symmetry_table": symmetry}
+    legs = leg_table(runs)
+    if legs:
+        out["leg_table"] = legs
+    return out
+
+
+JOINT_FIELDS = ("rmsd_vs_reference_deg", "angle_range_deg", "reference_range_deg", "peak_flexion_swing_deg",
+                "stance_flexion_deg", "n_cycles")
+
+
+def leg_table(runs: list[dict]) -> list[dict]:
+    """Knee, foot and knee–ankle runs side by side (issue 14): per run its leg controller (passive
+    hydraulics, the OSL's finite-state impedance or the OSL driven by two trained models), knee and
+    ankle RMSD against the replayed capture's sound-side cycle, range, peak swing and stance flexion,
+    their SI, and the run's GRF peak, stance and interface load."""
+    rows = []
+    for r in runs:
+        if r.get("leg_layout") in (None, "hip"):
+            continue
+        si = {e["parameter"]: e.get("si_percent_mean") for e in r.get("symmetry", [])}
+        row = {"prosthesis": r["prosthesis"], **_arm(r), "speed_mps": float(r["speed_mps"]),
+               "controller": r["controller"], "leg_layout": r["leg_layout"], "leg_controller": r.get("leg_controller"),
+               "trial_id": r.get("trial_id"), "grf_peak_n": (r.get("grf") or {}).get("peak_n"),
+               "stance_percent": r.get("stance_percent"),
+               "interface_fz_n": ((r.get("interface") or {}).get("mean") or {}).get("fz_n")}
+        for j in ("knee", "ankle"):
+            if isinstance(r.get(j), dict):
+                row[j] = {k: r[j].get(k) for k in JOINT_FIELDS}
+                row[j]["si_percent"] = si.get(f"{j}_angle")
+        if r.get("osl_commands"):
+            row["osl_commands_mean"] = dict(zip(r["osl_commands"]["columns"][1:], r["osl_commands"]["mean"]))
+        rows.append(row)
+    rows.sort(key=lambda x: (x["speed_mps"], x["prosthesis"], models_key(x) or (), x["controller"]))
+    return rows
 
 
 # --- compact runs, ablation and robust ranking -------------------------------------------------

@@ -92,3 +92,68 @@ def test_knee_prostheses_on_the_rig_and_the_osl_with_registry_models(client, use
     section = section[:section.find("Downloads")]
     assert f'href="/jobs/{done["id"]}"' in section, section
     assert f"{dnn['knee']['rmsd_vs_reference_deg']:.2f}" in section
+
+    # a model whose stored channels are not what the OSL's sensors give: 422 naming them
+    from backend.db.models import TrainedModel
+    from backend.db.session import session_scope
+
+    with session_scope() as db:
+        m = db.get(TrainedModel, im)
+        saved = dict(m.architecture)
+        m.architecture = {**saved, "inputs": ["fz", "thigh", "knee", "ankle", "emg_vl"]}
+    r = client.post("/api/v1/jobs", json={"kind": "simulate", "params": {
+        "subject": "H1", "prosthesis": "osl-knee-ankle", "model_equilibrium": eq, "model_impedance": im}},
+        headers=users.h("researcher"))
+    assert r.status_code == 422 and "emg_vl" in r.json()["detail"], r.text
+    assert r.json()["errors"][0]["loc"] == ["body", "params", "model_impedance"]
+    with session_scope() as db:
+        db.get(TrainedModel, im).architecture = saved
+
+    # one study: the 3R60, the OSL's finite-state baseline and the OSL driven by the two models
+    bad = client.post("/api/v1/jobs", json={"kind": "study", "params": {
+        "subject": "H1", "prostheses": ["ottobock-3r60"], "osl_models": [{"equilibrium": im, "impedance": im}]}},
+        headers=users.h("researcher"))
+    assert bad.status_code == 422 and "osl_models.0.equilibrium" in bad.json()["detail"], bad.text
+    bad = client.post("/api/v1/jobs", json={"kind": "study", "params": {
+        "subject": "H1", "prostheses": ["otto-7e7", "ottobock-3r60"], "ablation": True}}, headers=users.h("researcher"))
+    assert bad.status_code == 422 and "ottobock-3r60" in bad.json()["detail"], bad.text
+    assert client.get("/api/v1/jobs", headers=users.h("admin")).json()["total"] == n_jobs + 1
+
+    sj = _run(client, users, "study", {
+        "subject": "H1", "prostheses": ["ottobock-3r60", "osl-knee-ankle"], "speeds_mps": [1.0],
+        "controllers": ["position"], "duration_s": 10, "seed": 1,
+        "osl_models": [{"equilibrium": eq, "impedance": im}]}, timeout=600)
+    study = sj["result"]
+    legs = study["leg_table"]
+    assert [(r["prosthesis"], r["leg_controller"], r.get("models")) for r in legs] == [
+        ("osl-knee-ankle", "osl-fsm", None), ("osl-knee-ankle", "osl-dnn", {"equilibrium": eq, "impedance": im}),
+        ("ottobock-3r60", "passive-3r60", None)]
+    assert len({r["knee"]["rmsd_vs_reference_deg"] for r in legs}) == 3   # three different legs, three results
+    # the learned arm is the same run as the stand-alone one: same capture, seed and models
+    assert legs[1]["knee"]["rmsd_vs_reference_deg"] == pytest.approx(dnn["knee"]["rmsd_vs_reference_deg"], rel=1e-6)
+    assert len(study["runs"]) == 3 and sum("models" in r for r in study["runs"]) == 1
+    assert study["paper"]["osl_bypass_rmsd_deg"]["knee"] == [9.59, 15.33, 6.44]
+
+    page = client.get(f"/studies/{sj['id']}")
+    assert page.status_code == 200
+    section = page.text[page.text.find('id="legs"'):]
+    section = section[:section.find("</section>")]
+    assert f"with models {eq} &amp; {im}" in section and "finite-state impedance" in section
+    assert f"{legs[2]['knee']['rmsd_vs_reference_deg']:.2f}" in section and "9.59, 15.33, 6.44" in section
+    report = client.get(f"/studies/{sj['id']}/report.html")
+    assert report.status_code == 200 and 'id="legs"' in report.text
+    assert f"{legs[1]['ankle']['rmsd_vs_reference_deg']:.2f}" in report.text
+
+    # the comparison page: the newest run of each leg (and of the OSL with each model pair) side by side
+    cmp = client.get("/prostheses/compare?subject=H1")
+    assert cmp.status_code == 200
+    section = cmp.text[cmp.text.find('id="cmp-legs"'):]
+    section = section[:section.find("</section>")]
+    assert "Ottobock 3R60" in section or "3R60" in section
+    assert f"with models {eq} &amp; {im}" in section and "finite-state impedance" in section
+    assert section.count("<tr") == 1 + 3   # header + the 3R60, the OSL finite-state, the OSL with models
+    # the study's page lists its child jobs by their grid cell, not 3 identical "simulate" rows
+    jp = client.get(f"/jobs/{sj['id']}")
+    assert jp.status_code == 200
+    assert "Test run: 3R60 · 1.0 m/s · position control · subject H1" in jp.text
+    assert f"Test run: Open-Source Leg · 1.0 m/s · position control · models {eq} &amp; {im}" in jp.text

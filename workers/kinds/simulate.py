@@ -133,7 +133,7 @@ def run(ctx: JobContext, p) -> dict:
     t_store = time.perf_counter()
     ctx.progress(0.92, "storing the simulated trial")
     summary = {k: metrics[k] for k in ("tracking", "interface", "hip", "grf", "stance_percent", "rig", "knee", "ankle",
-                                        "leg_layout", "models") if k in metrics}
+                                        "leg_layout", "leg_controller", "models") if k in metrics}
     with session_scope() as db:
         subject = db.scalar(select(Subject).where(Subject.code == p.subject))
         pros = db.scalar(select(Prosthesis).where(Prosthesis.slug == p.prosthesis))

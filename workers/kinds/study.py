@@ -62,15 +62,21 @@ def child_specs(ctx: JobContext, p) -> list[tuple[str, dict]]:
     if leg is not None:
         ctx.log(f"one leg for every run: {leg:.3f} m from sensor face to sole")
     specs: list[tuple[str, dict]] = []
-    grid = list(itertools.product(p.prostheses, p.speeds_mps, p.controllers))
-    for slug, speed, controller in grid:
+    # the arms: each prosthesis, then the OSL knee–ankle driven by each pair of trained models
+    arms = [(slug, {}) for slug in p.prostheses] + [
+        ("osl-knee-ankle", {"model_equilibrium": m.equilibrium, "model_impedance": m.impedance})
+        for m in p.osl_models]
+    grid = [(slug, models, speed, controller) for (slug, models), speed, controller
+            in itertools.product(arms, p.speeds_mps, p.controllers)]
+    for slug, models, speed, controller in grid:
         extra = {"ann_parts": list(p.ann_parts)} if controller == "ann" and p.ann_parts is not None else {}
         specs.append(("simulate", {"subject": p.subject, "prosthesis": slug, "speed_mps": speed,
                                    "controller": controller, "duration_s": p.duration_s, "seed": p.seed,
                                    "rig": p.rig, "allow_unsuitable": p.allow_unsuitable,
                                    **({"reference": p.reference} if p.reference else {}),
-                                   **({"leg_length_m": round(leg, 4)} if leg is not None else {}), **extra}))
-    ctx.log(f"{len(grid)} simulate jobs")
+                                   **({"leg_length_m": round(leg, 4)} if leg is not None else {}), **models, **extra}))
+    ctx.log(f"{len(grid)} simulate jobs" + (f" ({len(p.osl_models)} OSL arms driven by trained models)"
+                                            if p.osl_models else ""))
     if p.ablation:
         vs = ablation_variants(p)
         for slug, speed in itertools.product(p.prostheses, p.speeds_mps):
@@ -119,7 +125,10 @@ def run(ctx: JobContext, p) -> dict:
     from gse.sim._study import ablation_table, compact_metrics, ranking_table
     from gse.sim._uncertainty import uncertainty_document
 
-    kids = succeeded_children(ctx.job_id, lambda k: f"run {k['id']} ({k['params'].get('prosthesis')}, "
+    kids = succeeded_children(ctx.job_id, lambda k: f"run {k['id']} ({k['params'].get('prosthesis')}"
+                                                    + (f" with models {k['params']['model_equilibrium']} and "
+                                                       f"{k['params']['model_impedance']}"
+                                                       if k["params"].get("model_equilibrium") else "") + ", "
                                                     f"{k['params'].get('speed_mps')} m/s, "
                                                     f"{k['params'].get('controller', 'batch')})")
     ctx.progress(0.95, "tabulating")
@@ -128,16 +137,23 @@ def run(ctx: JobContext, p) -> dict:
     metrics = [k["result"] for k in grid_kids]
     tables = study_tables(metrics)
     runs = [{"prosthesis": k["params"]["prosthesis"], "speed_mps": k["params"]["speed_mps"],
-             "controller": k["params"]["controller"], "job_id": k["id"], "trial_id": k["result"]["trial_id"]}
+             "controller": k["params"]["controller"], "job_id": k["id"], "trial_id": k["result"]["trial_id"],
+             **({"models": k["result"]["models"]} if k["result"].get("models") else {})}
             for k in grid_kids]
     from workers.study_evaluation import evaluate_study  # Figs. 8–10 with paired statistics (issue 13)
 
-    evaluation = evaluate_study(ctx, metrics)
+    # Figs. 8–10 read the prosthetic hip; knee, foot and knee–ankle arms are compared in the leg table
+    evaluation = evaluate_study(ctx, [m for m in metrics if m.get("leg_layout") in (None, "hip")])
     out = {"subject": p.subject, "rig": p.rig, "runs": runs, **tables, **evaluation,
            "paper": {"position_reduction_percent_1mps": {"x": 45.2, "y": 37.1, "z": 39.3},
                      "velocity_reduction_percent_1mps": {"x": 38.9, "y": 27.6, "z": 40.5},
                      "position_reduction_percent_mean": {"0.5": 34.9, "1.2": 41.6},
                      "velocity_reduction_percent_mean": {"0.5": 29.3, "1.2": 38.2}}}
+    if tables.get("leg_table"):
+        from gse.osl.conversion import PAPER_BYPASS_RMSD_DEG as PAPER_RMSD_DEG
+
+        # the OSL-DNN paper's bypass test (its Table II, per subject AB1–AB3), beside the rig's figures
+        out["paper"]["osl_bypass_rmsd_deg"] = {j: list(v) for j, v in PAPER_RMSD_DEG.items()}
     nominal = [{"prosthesis": k["params"]["prosthesis"], "speed_mps": float(k["params"]["speed_mps"]),
                 "controller": k["params"]["controller"], "ann_parts": k["result"].get("ann_parts"),
                 **compact_metrics(k["result"])} for k in grid_kids]
