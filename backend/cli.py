@@ -216,6 +216,19 @@ def _demo_background(url: str) -> None:
         err.print(f"demo content could not be loaded: {exc}")
 
 
+def _lower_priority() -> None:
+    """Workers (and the job processes they fork) yield the CPU to the web process: GSE_WORKER_NICE."""
+    from backend.settings import get_settings
+
+    want = get_settings().worker_nice
+    try:
+        now = os.nice(0)
+        if want > now:
+            os.nice(want - now)
+    except OSError as exc:  # a platform without nice: run at the inherited priority
+        err.print(f"worker priority left unchanged ({exc})")
+
+
 @app.command()
 def worker(queues: Annotated[str, typer.Option(help="comma-separated queues")] = "short,long",
            concurrency: Annotated[int, typer.Option(help="worker processes")] = 1,
@@ -232,6 +245,7 @@ def worker(queues: Annotated[str, typer.Option(help="comma-separated queues")] =
     from workers.celery_app import declare_queues
 
     declare_queues()
+    _lower_priority()
     celery_app.worker_main([*(["--quiet"] if quiet else []), "worker", "-Q", queues, "-c", str(max(1, concurrency)), "-l", loglevel,
                             "--prefetch-multiplier", "1", "-n", f"gse-{os.getpid()}@%h", "--without-gossip",
                             "--without-mingle"])

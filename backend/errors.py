@@ -79,8 +79,9 @@ def install(app: FastAPI) -> None:
     async def _validation(_req: Request, exc: RequestValidationError):
         errors = [{"loc": _jsonable_loc(e.get("loc")), "msg": str(e.get("msg", "")), "type": str(e.get("type", ""))}
                   for e in exc.errors()]
-        names = ", ".join(".".join(str(p) for p in e["loc"] if p not in ("body", "query", "path")) or "request"
-                          for e in errors[:5])
+        # each field with what was wrong with it, so a script's user sees the fix (the full list is in errors)
+        names = "; ".join(f'{".".join(str(p) for p in e["loc"] if p not in ("body", "query", "path")) or "request"}: '
+                          f'{e["msg"][:200]}' for e in errors[:5])
         return problem_response(422, f"invalid request: {names}", errors=errors)
 
     @app.exception_handler(StarletteHTTPException)

@@ -194,3 +194,69 @@ def test_serve_restarts_its_worker_when_it_dies(served):
         time.sleep(0.3)
     lab = Client(served.url, served.token)
     assert lab.submit("noop", message="after restart").wait(timeout=60).status == "succeeded"
+
+
+def test_the_osl_driven_by_two_trained_models_from_the_cli(served, tmp_path):
+    """Issue 14 from a lab script: a capture, a benchmark, two trainings and the OSL on the rig,
+    all with `gse`; a model of the wrong kind is refused (exit 2) naming the field."""
+    walk = tmp_path / "H1_1.0mps.c3d"
+    assert served.gse("synth", "walk", str(walk), "--subject", "H1", "--duration-s", "20", "--seed", "11").returncode == 0
+    made = served.gse("subjects", "create", "K1", "--sex", "M", "--age-years", "30", "--height-cm", "175",
+                      "--mass-kg", "72.5")
+    assert made.returncode == 0, made.stderr
+    up = served.gse("trials", "upload", "K1", str(walk), "--speed-mps", "1.0", "--wait")
+    assert up.returncode == 0, up.stderr
+    bench = tmp_path / "camargo"
+    assert served.gse("synth", "benchmark", str(bench), "--subjects", "4", "--speeds-mps", "0.8,1.2",
+                      "--duration-s", "10", "--seed", "2").returncode == 0
+    imp = served.gse("submit", "import", "-p", "kind=camargo", "-p", f"path={bench}", "--wait")
+    assert imp.returncode == 0, imp.stderr
+    ids = {}
+    for net in ("equilibrium", "impedance"):
+        r = served.gse("submit", "train", "-p", f"network={net}", "-p", "epochs=1", "-p", "max_windows=1500",
+                       "-p", "seed=1", "-p", 'holdout_subjects=["AB09"]', "--wait", "--json")
+        assert r.returncode == 0, r.stderr
+        ids[net] = json.loads(r.stdout.split("\n", 1)[1])["result"]["model_id"]
+
+    wrong = served.gse("submit", "simulate", "-p", "subject=K1", "-p", "prosthesis=osl-knee-ankle",
+                       "-p", f"model_equilibrium={ids['impedance']}", "-p", f"model_impedance={ids['impedance']}")
+    assert wrong.returncode == 2 and "model_equilibrium" in wrong.stderr and wrong.stdout == ""
+
+    r = served.gse("submit", "simulate", "-p", "subject=K1", "-p", "prosthesis=osl-knee-ankle", "-p", "speed_mps=1.0",
+                   "-p", "duration_s=10", "-p", "seed=1", "-p", f"model_equilibrium={ids['equilibrium']}",
+                   "-p", f"model_impedance={ids['impedance']}", "--wait", "--json")
+    assert r.returncode == 0, r.stdout[-600:] + r.stderr
+    res = json.loads(r.stdout.split("\n", 1)[1])["result"]
+    assert res["leg_controller"] == "osl-dnn"
+    assert res["models"] == {"equilibrium": ids["equilibrium"], "impedance": ids["impedance"]}
+    assert res["knee"]["rmsd_vs_reference_deg"] > 0 and res["ankle"]["rmsd_vs_reference_deg"] > 0
+
+
+def _proc_table() -> dict[int, tuple[int, int, str]]:
+    """pid → (parent pid, nice, command line) from /proc."""
+    out = {}
+    for d in Path("/proc").iterdir():
+        if not d.name.isdigit():
+            continue
+        try:
+            stat = (d / "stat").read_text()
+            cmd = (d / "cmdline").read_bytes().replace(b"\0", b" ").decode(errors="replace")
+        except OSError:
+            continue
+        fields = stat[stat.rfind(")") + 2:].split()
+        out[int(d.name)] = (int(fields[1]), int(fields[16]), cmd)
+    return out
+
+
+def test_workers_run_at_a_lower_cpu_priority_than_the_web_process(served):
+    """Issue 17: a study computing on the same cores must not starve the pages (GSE_WORKER_NICE, default 10)."""
+    table = _proc_table()
+    kids = {served.proc.pid}
+    grew = True
+    while grew:
+        new = {pid for pid, (ppid, _, _) in table.items() if ppid in kids} - kids
+        grew, kids = bool(new), kids | new
+    workers = [pid for pid in kids if "backend.cli worker" in table[pid][2] or "celery" in table[pid][2]]
+    assert workers, {pid: table[pid][2][:80] for pid in kids}
+    assert table[served.proc.pid][1] == 0
+    assert all(table[pid][1] == 10 for pid in workers), {pid: table[pid][1] for pid in workers}
