@@ -288,6 +288,40 @@ def _check_simulate(db: Any, p: SimulateParams) -> None:
             raise _problem("trial", f"trial {p.trial} is not a capture of subject {p.subject}")
     if not p.allow_unsuitable:
         _check_suitable(db, p.subject, [(p.speed_mps, p.trial)])
+    _check_socket_capture(db, p.subject, p.prosthesis, [(p.speed_mps, p.trial)])
+
+
+def _check_socket_capture(db: Any, subject_code: str, slug: str, picks: list[tuple[float, int | None]]) -> None:
+    """A knee or foot prosthesis replays the residual thigh (or shank) from the capture's hip (and knee)
+    angle on the prosthetic side: a capture whose analysis found none is refused before queueing."""
+    from sqlalchemy import select
+
+    from backend.db.models import Prosthesis, Subject
+    from workers.kinds.simulate import pick_capture
+    from workers.runner import JobFailed
+
+    comp = db.scalar(select(Prosthesis.component).where(Prosthesis.slug == slug))
+    if comp not in SOCKET_COMPONENTS:
+        return
+    need = ["hip_flexion"] + (["knee_flexion"] if comp == "foot" else [])
+    subject = db.scalar(select(Subject).where(Subject.code == subject_code))
+    side = "left"  # the rig's prosthetic side for knee, foot and knee–ankle runs
+    for speed, trial_id in picks:
+        try:
+            capture = pick_capture(db, subject, speed, trial_id)
+        except JobFailed:
+            continue
+        have = ((capture.analysis or {}).get("joint_angles") or {}).get(side)
+        if have is None:
+            continue  # analysed before the analysis listed its angles: the run says so if they are missing
+        missing = [n for n in need if n not in have]
+        if missing:
+            what = " and ".join(n.replace("_", " ") for n in missing)
+            field = "trial" if trial_id is not None else "prosthesis"
+            raise _problem(field, f"{slug} is a {comp} prosthesis: the robot replays the residual "
+                                  f"{'thigh' if comp != 'foot' else 'shank'} from the capture's {side} {what}, and "
+                                  f"trial {capture.id} (for {speed:g} m/s) has none (no joint_angles stream with it "
+                                  f"and no thigh, knee and ankle markers to compute it)")
 
 
 def _check_suitable(db: Any, subject_code: str, picks: list[tuple[float, int | None]]) -> None:
@@ -409,6 +443,8 @@ def _check_study(db: Any, p: StudyParams) -> None:
             what = "ablation" if p.ablation else "sensitivity"
             raise _problem(what, f"{what} studies the ANN's parts and the rig's uncertainty on hip prostheses; "
                                  f"{', '.join(legs)} {'is' if len(legs) == 1 else 'are'} not a hip prosthesis")
+    for slug in p.prostheses + (["osl-knee-ankle"] if p.osl_models else []):
+        _check_socket_capture(db, p.subject, slug, [(v, None) for v in p.speeds_mps])
     if p.osl_models:
         _check_subject_prosthesis(db, p.subject, ["osl-knee-ankle"], "osl_models", ("knee-ankle",))
         for i, m in enumerate(p.osl_models):

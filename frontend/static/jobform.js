@@ -16,6 +16,7 @@ window.GSEJobForm = (() => {
     train: { subjects: "benchmark_subjects", holdout_subjects: "benchmark_subjects" },
     bypass: { trial: "benchmark_trials", model_equilibrium: "models_equilibrium", model_impedance: "models_impedance" },
     simulate: { prosthesis: "rig_prostheses", model_equilibrium: "models_equilibrium", model_impedance: "models_impedance" },
+    study: { prostheses: "rig_prostheses" },
   };
   const VALUE_LABELS = { ann: "ANN control (adaptive RBF network)", position: "direct position control",
     equilibrium: "equilibrium angle network", impedance: "impedance (stiffness, damping) network",
@@ -27,7 +28,10 @@ window.GSEJobForm = (() => {
     return "";
   }
 
+  const NAMES = { osl_models: "OSL driven by trained models (pairs of model ids)", ann_parts: "ANN parts" };
+
   function humanName(name) {
+    if (NAMES[name]) return NAMES[name];
     let n = name;
     for (const suffix of Object.keys(UNITS)) if (n.endsWith(suffix)) { n = n.slice(0, -suffix.length); break; }
     n = n.replace(/_/g, " ");
@@ -69,7 +73,12 @@ window.GSEJobForm = (() => {
       input = document.createElement("input");
       input.type = "text";
       input.dataset.kind = "json";
-      const example = s.properties && s.properties.samples ? '{"samples": 200}' : (type === "object" ? '{"name": value}' : '[{...}]');
+      let example = s.properties && s.properties.samples ? '{"samples": 200}' : (type === "object" ? '{"name": value}' : '[{...}]');
+      if (itemSchema && itemSchema.properties && itemSchema.properties.equilibrium) {
+        // a study's OSL arms: one pair of the lab's own models
+        const first = (list) => ((options[list] || [])[0] || { value: 1 }).value;
+        example = JSON.stringify([{ equilibrium: first("models_equilibrium"), impedance: first("models_impedance") }]);
+      }
       input.placeholder = "JSON, e.g. " + example;
       const empty = value === undefined || value === null || (typeof value === "object" && !Object.keys(value).length);
       if (!empty) input.value = JSON.stringify(value);

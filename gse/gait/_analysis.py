@@ -6,12 +6,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from gse.errors import NoGaitError
+from gse.errors import GSEError, NoGaitError
 from gse.gait._cycles import QUANTITIES, CycleBand, GaitCycle, _band, gait_cycles, quantity_signal
 from gse.gait._events import DEFAULT_THRESHOLD_N, detect_events, is_lab_capture, lab_events, marker_label
 from gse.gait._kinematics import marker_joint_angles
 from gse.gait._symmetry import DEFAULT_SUMMARY, SymmetryResult, cycle_symmetry, segment_summary
-from gse.recording import SIDES, GaitEvent, Recording
+from gse.recording import SIDE_SUFFIX, SIDES, GaitEvent, Recording
 
 # GSE paper III-A: a capture can drive the robot when, over its cycles, the mean |SI| of the
 # hip-angle range is below 20 % and that of the knee-angle range at most 15 %.
@@ -40,6 +40,9 @@ class GaitAnalysis:
     no_cycle_reason: str | None = None  # set when the recording holds no complete gait cycle
     plate_contacts: list[dict] = field(default_factory=list)
     file_event_offsets: list[dict] = field(default_factory=list)
+    # the sagittal joint angles the capture gives per side (its joint_angles stream, or from markers):
+    # what a knee or foot prosthesis on the rig needs to replay the residual thigh or shank
+    joint_angles: dict[str, list[str]] = field(default_factory=dict)
 
     def band(self, quantity: str, side: str) -> CycleBand | None:
         return self.cycles.get(quantity, {}).get(side)
@@ -66,6 +69,7 @@ class GaitAnalysis:
             "no_cycle_reason": self.no_cycle_reason,
             "plate_contacts": list(self.plate_contacts),
             "file_event_offsets": list(self.file_event_offsets),
+            "joint_angles": {side: list(v) for side, v in self.joint_angles.items()},
         }
 
 
@@ -74,6 +78,28 @@ def analyze(recording: Recording, subject_mass_kg: float | None = None, *,
     """Analyse one recording. A recording without a complete gait cycle (a static trial, jumps, one
     stance per foot, no force and no events) gives an analysis with zero cycles and
     ``no_cycle_reason`` saying why, not an error."""
+    out = _analyze(recording, subject_mass_kg, threshold_n)
+    out.joint_angles = joint_angle_sides(recording)
+    return out
+
+
+def joint_angle_sides(recording: Recording) -> dict[str, list[str]]:
+    """Per side, the sagittal angles (hip_flexion, knee_flexion, ankle_dorsiflexion) the recording gives."""
+    ja = recording.streams.get("joint_angles")
+    if ja is None or not any(ja.has(f"hip_flexion_{SIDE_SUFFIX[s]}") for s in SIDES):
+        try:
+            ja = marker_joint_angles(recording) or ja
+        except (GSEError, ValueError, KeyError, IndexError):
+            pass
+    out = {}
+    for side in SIDES:
+        names = [n for n in ("hip_flexion", "knee_flexion", "ankle_dorsiflexion")
+                 if ja is not None and ja.has(f"{n}_{SIDE_SUFFIX[side]}")]
+        out[side] = names
+    return out
+
+
+def _analyze(recording: Recording, subject_mass_kg: float | None, threshold_n: float) -> GaitAnalysis:
     mass = subject_mass_kg if subject_mass_kg is not None else recording.meta.get("subject_mass_kg")
     mass = float(mass) if mass else None
     notes: list[str] = []

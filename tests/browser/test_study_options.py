@@ -42,6 +42,11 @@ def test_the_study_form_runs_an_ablation_and_a_sensitivity_study(browser, lab):
     expect(page.locator("#p-ablation")).to_have_attribute("type", "checkbox")
     expect(page.locator("#p-sensitivity")).to_have_attribute("placeholder", re.compile(r'"samples"'))
     assert page.locator("#p-ann_parts option").all_text_contents() == ["network", "observer", "force_feedforward"]
+    # knees, feet and the OSL may join a study, and the OSL's trained-model arms are typed as JSON pairs
+    offered = page.locator("#p-prostheses option").all_text_contents()
+    assert any("3R60" in o for o in offered) and any("Open-Source Leg" in o for o in offered), offered
+    expect(page.locator("label[for=p-osl_models]")).to_contain_text("trained models")
+    expect(page.locator("#p-osl_models")).to_have_attribute("placeholder", re.compile(r'"equilibrium"'))
     page.select_option("#p-subject", "H1")
     page.select_option("#p-prostheses", ["otto-7e7"])
     page.fill("#p-speeds_mps", "1.0")

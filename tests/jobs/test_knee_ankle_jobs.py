@@ -157,3 +157,48 @@ def test_knee_prostheses_on_the_rig_and_the_osl_with_registry_models(client, use
     assert jp.status_code == 200
     assert "Test run: 3R60 · 1.0 m/s · position control · subject H1" in jp.text
     assert f"Test run: Open-Source Leg · 1.0 m/s · position control · models {eq} &amp; {im}" in jp.text
+
+
+def test_a_knee_on_a_capture_without_thigh_data_is_refused_before_queueing(client, users, worker, tmp_path):
+    """A capture with the pelvis markers only (no joint angles, no thigh or shank markers) can drive a hip
+    prosthesis but not a knee: 422 naming the trial and what is missing, and nothing queued."""
+    import numpy as np
+
+    from gse.io import write_c3d
+    from gse.recording import Recording, Stream
+    from gse.synth import demo_subject, synth_walk
+
+    full = synth_walk(demo_subject("H1"), 1.0, 20.0, seed=11)
+    m = full.stream("markers")
+    keep = [i for i, c in enumerate(m.channels) if c.split("_")[0] in ("RASI", "LASI", "RPSI", "LPSI")]
+    streams = {k: v for k, v in full.streams.items() if k not in ("markers", "joint_angles", "joint_moments")}
+    streams["markers"] = Stream("markers", np.asarray(m.data)[:, keep], [m.channels[i] for i in keep], m.rate_hz,
+                                m.units, m.frame, m.t0_s)
+    path = tmp_path / "pelvis_only.c3d"
+    write_c3d(Recording(streams, full.events, dict(full.meta), list(full.notes)), path)
+    h = users.h("clinician")
+    r = client.post("/api/v1/subjects", json={"code": "PO1", "group": "able-bodied", "mass_kg": 72.5}, headers=h)
+    assert r.status_code == 201, r.text
+    r = client.post("/api/v1/trials", data={"subject_id": str(r.json()["id"]), "speed_mps": "1.0"},
+                    files=[("file", (path.name, path.read_bytes(), "application/octet-stream"))], headers=h)
+    assert r.status_code == 201, r.text
+    trial = r.json()["id"]
+    assert wait_job(client, users.h("viewer"), r.json()["analysis_job_id"], timeout=120)["status"] == "succeeded"
+    a = client.get(f"/api/v1/trials/{trial}/analysis", headers=users.h("viewer"))
+    assert a.status_code == 200 and a.json()["joint_angles"]["left"] == [], a.text
+
+    n_jobs = client.get("/api/v1/jobs", headers=users.h("admin")).json()["total"]
+    for slug in ("ottobock-3r60", "ottobock-1c10", "osl-knee-ankle"):
+        r = client.post("/api/v1/jobs", json={"kind": "simulate", "params": {
+            "subject": "PO1", "prosthesis": slug, "allow_unsuitable": True}}, headers=h)
+        assert r.status_code == 422, r.text
+        assert f"trial {trial}" in r.json()["detail"] and "left hip flexion" in r.json()["detail"], r.text
+    r = client.post("/api/v1/jobs", json={"kind": "study", "params": {
+        "subject": "PO1", "prostheses": ["otto-7e7", "ottobock-3r60"], "speeds_mps": [1.0],
+        "allow_unsuitable": True}}, headers=h)
+    assert r.status_code == 422 and "ottobock-3r60" in r.json()["detail"], r.text
+    assert client.get("/api/v1/jobs", headers=users.h("admin")).json()["total"] == n_jobs
+    # the same capture still drives a hip prosthesis (its pelvis is all a hip needs)
+    r = client.post("/api/v1/jobs", json={"kind": "simulate", "params": {
+        "subject": "PO1", "prosthesis": "otto-7e7", "duration_s": 10, "allow_unsuitable": True}}, headers=h)
+    assert r.status_code == 201, r.text

@@ -72,3 +72,15 @@ def test_rajagopal_capture_analysis_from_markers_and_force():
     assert doc["suitable"] is None  # one foot's cycle only: no pair to compare
     assert all(s["si_percent_mean"] is None and s["reason"] for s in doc["symmetry"])
     json.dumps(doc, allow_nan=False)
+
+
+def test_the_analysis_lists_the_joint_angles_each_side_gives():
+    """What a knee or foot on the rig needs: the gait2354 capture with its IK gives all three angles per
+    side; its GRF file alone gives none."""
+    ik = read([DATA / "opensim_gait2354_subject01_walk1.trc", DATA / "opensim_gait2354_subject01_walk1_grf.mot",
+               DATA / "opensim_gait2354_subject01_walk1_ik.mot"])
+    got = analyze(ik).to_dict()["joint_angles"]
+    assert {s: sorted(v) for s, v in got.items()} == {s: ["ankle_dorsiflexion", "hip_flexion", "knee_flexion"]
+                                                      for s in ("left", "right")}
+    bare = read([DATA / "opensim_gait2354_subject01_walk1_grf.mot"])
+    assert analyze(bare).to_dict()["joint_angles"] == {"right": [], "left": []}
