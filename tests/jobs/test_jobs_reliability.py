@@ -200,7 +200,7 @@ def test_a_parent_lost_while_collecting_is_requeued_to_collect_not_to_resubmit(c
     from backend.db.models import utcnow
     from workers.reaper import reap_once
 
-    h = users.h("viewer")
+    h = users.h("admin")  # noop jobs are an operator's check
     job = _submit(client, h, {})
     with session_scope() as db:
         db.execute(update(Job).where(Job.id == job["id"]).values(
