@@ -159,7 +159,10 @@ def serve(host: Annotated[Optional[str], typer.Option(help="interface to listen 
     for line in login_lines:
         out.print(line, highlight=False, soft_wrap=True)
     try:
-        uvicorn.run(api, host=host, port=port, log_level=s.log_level, proxy_headers=True)
+        # idle keep-alive connections stay open longer than clients keep them (httpx: 5 s, the same as
+        # uvicorn's default, so a client could reuse a connection in the instant the server closed it)
+        uvicorn.run(api, host=host, port=port, log_level=s.log_level, proxy_headers=True,
+                    timeout_keep_alive=s.keep_alive_s)
     finally:
         if sup is not None:
             sup.stop()

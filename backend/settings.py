@@ -41,6 +41,7 @@ class Settings(BaseSettings):
     max_queued_jobs_per_user: int = 1000  # jobs one user may have waiting (429 past it)
     reaper_interval_s: float = 10.0
     broker_visibility_timeout_s: int = 6 * 3600  # above the longest job (Redis re-delivery)
+    keep_alive_s: float = Field(default=75.0, gt=0, le=3600)  # idle keep-alive connections (nginx's default)
     # CPU priority of worker processes (nice 0–19): above the web process's 0, so pages and the API
     # stay responsive while a study computes on the same cores
     worker_nice: int = Field(default=10, ge=0, le=19)

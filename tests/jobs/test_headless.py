@@ -260,3 +260,26 @@ def test_workers_run_at_a_lower_cpu_priority_than_the_web_process(served):
     assert workers, {pid: table[pid][2][:80] for pid in kids}
     assert table[served.proc.pid][1] == 0
     assert all(table[pid][1] == 10 for pid in workers), {pid: table[pid][1] for pid in workers}
+
+
+def test_an_idle_keep_alive_connection_outlives_the_clients_pool_expiry(served):
+    """httpx keeps an idle connection 5 s; a server that closes at 5 s too races it (ReadError under
+    load). The API keeps idle connections GSE_KEEP_ALIVE_S (75 s): a request after 6 s idle on the same
+    socket is answered."""
+    port = int(served.url.rsplit(":", 1)[1])
+    with socket.create_connection(("127.0.0.1", port), timeout=10) as s:
+        req = b"GET /health HTTP/1.1\r\nHost: lab\r\nConnection: keep-alive\r\n\r\n"
+        for _ in range(2):
+            s.sendall(req)
+            data = b""
+            while b"\r\n\r\n" not in data:
+                chunk = s.recv(4096)
+                assert chunk, "the server closed the idle keep-alive connection"
+                data += chunk
+            head, _, body = data.partition(b"\r\n\r\n")
+            assert head.startswith(b"HTTP/1.1 200")
+            length = int(next(line.split(b":")[1] for line in head.split(b"\r\n")
+                              if line.lower().startswith(b"content-length")))
+            while len(body) < length:
+                body += s.recv(4096)
+            time.sleep(6.0)
