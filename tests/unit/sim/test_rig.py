@@ -146,8 +146,7 @@ def h1_grid(walks):
             for h in ("otto-7e7", "helix-3d", "rcm-hdp") for v in (0.5, 1.0, 1.2) for c in ("position", "ann")]
 
 
-@pytest.mark.slow
-def test_h1_grid_on_the_realistic_rig_against_the_done_when_ranges(walks):
+def test_h1_grid_on_the_realistic_rig_against_the_done_when_ranges(walks):  # ≈ 10 s: runs in CI
     """Issue 12, done-when 1, on H1's synthetic captures with one leg for every speed (3 HDPs × 3 speeds ×
     2 controllers, 20 s). The done-when ranges — stance 50–70 %, GRF peak < 3 × (leg weight + preload
     force), interface fz 0.5–2 × Table IV — are NOT all reached by the sourced model; this test pins
