@@ -385,7 +385,14 @@ def execute(job_id: int, token: str) -> str:
                 return "cancelled"
             return "superseded"
         ctx.keep_written()
-        ctx.log(f"succeeded in {time.monotonic() - started:.1f} s")
+        took = time.monotonic() - started
+        first = job.started_at
+        if ctx.phase == "collect" and first is not None:
+            # a parent's last attempt only collects: say how long the whole job took, children included
+            total = (utcnow() - (first if first.tzinfo else first.replace(tzinfo=utcnow().tzinfo))).total_seconds()
+            ctx.log(f"succeeded in {total:.1f} s, its child jobs included ({took:.1f} s collecting their results)")
+        else:
+            ctx.log(f"succeeded in {took:.1f} s")
         return "succeeded"
     except Suspend:
         ctx.keep_written()

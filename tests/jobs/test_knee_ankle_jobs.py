@@ -152,6 +152,10 @@ def test_knee_prostheses_on_the_rig_and_the_osl_with_registry_models(client, use
     assert "Ottobock 3R60" in section or "3R60" in section
     assert f"with models {eq} &amp; {im}" in section and "finite-state impedance" in section
     assert section.count("<tr") == 1 + 3   # header + the 3R60, the OSL finite-state, the OSL with models
+    # its log gives the whole job's duration, not only the last attempt's collecting
+    log = client.get(f"/api/v1/jobs/{sj['id']}/log", headers=h).json()
+    ended = [x for x in log["lines"] if "succeeded in" in (x if isinstance(x, str) else x.get("line", ""))]
+    assert ended and "child jobs included" in str(ended[-1]), ended
     # the study's page lists its child jobs by their grid cell, not 3 identical "simulate" rows
     jp = client.get(f"/jobs/{sj['id']}")
     assert jp.status_code == 200
