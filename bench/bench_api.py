@@ -1,8 +1,9 @@
 """The API under load: 50 concurrent clients on the dashboard's read endpoints of a lab on
-PostgreSQL while simulation jobs run; latency p50/p95/p99, throughput, errors, and the p95
-of /health sampled under the same load (target: dashboard p95 / health p95 ≤ 5, later ≤ 3).
+PostgreSQL while simulation jobs run; latency p50/p95/p99, throughput, errors, the p95 of /health
+sampled under the same load (target: dashboard p95 / health p95 ≤ 5, later ≤ 3), and the p95 of the
+same reads with no job running first (INTERFACE.md: p95 under load / p95 idle ≤ 3, later ≤ 1.5).
 
-    python bench/bench_api.py [--clients 50] [--duration 30] [--database postgres]
+    python bench/bench_api.py [--clients 50] [--duration 30] [--database postgres] [--worker-nice 10]
 
 Exits 1 if any request failed (the short version in the test command relies on that).
 """
@@ -113,14 +114,23 @@ def main() -> int:
     ap.add_argument("--database", default="postgres", choices=["postgres", "sqlite"])
     ap.add_argument("--no-jobs", action="store_true", help="no simulation jobs during the load")
     ap.add_argument("--api-threads", type=int, default=None, help="GSE_API_THREADS of the API (its default: 40)")
+    ap.add_argument("--worker-nice", type=int, default=None, help="GSE_WORKER_NICE of the worker (its default: 10)")
     args = ap.parse_args()
 
     with BenchLab(database=args.database) as lab:
         if args.api_threads:
             lab.env["GSE_API_THREADS"] = str(args.api_threads)
+        if args.worker_nice is not None:
+            lab.env["GSE_WORKER_NICE"] = str(args.worker_nice)
         lab.start_api()
         lab.start_worker(concurrency=1)
         paths = prepare(lab)
+        idle = None
+        if not args.no_jobs:
+            # the same reads by the same clients with no job running: the baseline of INTERFACE.md's ratio
+            idle_lat, _, idle_errors, _ = asyncio.run(load(lab.url, lab.token, paths, args.clients,
+                                                           min(args.duration, 10.0)))
+            idle = pct(idle_lat, .95)
         stream = None
         if not args.no_jobs:
             stream = JobStream(lab)
@@ -142,6 +152,14 @@ def main() -> int:
                detail=f"{args.clients} clients, {args.database}: p50/p95/p99 {ms(pct(lat, .5)):.0f}/"
                       f"{ms(pct(lat, .95)):.0f}/{ms(pct(lat, .99)):.0f} ms, {len(lat) / wall:.0f} req/s, "
                       f"{len(errors)} errors")
+        if idle is not None:
+            nice = args.worker_nice if args.worker_nice is not None else 10
+            print(f"the same reads idle: p95 {ms(idle):.1f} ms ({len(idle_errors)} errors); under the jobs "
+                  f"{pct(lat, .95) / idle:.2f}× (workers at nice {nice})")
+            errors = errors + idle_errors
+            report("api.p95_under_jobs_over_idle", pct(lat, .95) / idle, target=3.0, later=1.5,
+                   detail=f"{args.clients} clients, {args.database}, worker nice {nice}: p95 {ms(pct(lat, .95)):.0f} ms "
+                          f"while simulation jobs ran / {ms(idle):.0f} ms idle")
         report("api.throughput_req_per_s", len(lat) / wall, unit="req/s", better="higher",
                detail=f"{args.clients} clients while simulation jobs ran")
     return 1 if errors else 0
