@@ -200,7 +200,7 @@ def main() -> None:
                 for procs in (1, 2):
                     worker = lab.start_worker(concurrency=procs)
                     # warm every pool process (each loads the compiled simulation kernels once)
-                    warm = [lab.client.submit("simulate", subject="H1", duration_s=5, seed=99) for _ in range(procs)]
+                    warm = [lab.client.submit("simulate", subject="H1", duration_s=8, seed=99) for _ in range(procs)]
                     for w in warm:
                         w.wait(timeout=300)
                     walls[procs] = study_wall(lab, args.study_duration)

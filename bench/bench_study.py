@@ -49,7 +49,7 @@ def main() -> None:
             write_c3d(synth_walk(demo_subject("H1"), v, 30.0, seed=4), cap)
             lab.client.upload_trial(sid, [cap], speed_mps=v)
         worker = lab.start_worker(concurrency=args.processes)
-        warm = [lab.client.submit("simulate", subject="H1", duration_s=6, seed=99) for _ in range(args.processes)]
+        warm = [lab.client.submit("simulate", subject="H1", duration_s=8, seed=99) for _ in range(args.processes)]
         for w in warm:
             w.wait(timeout=300)
 

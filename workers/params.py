@@ -289,6 +289,35 @@ def _check_simulate(db: Any, p: SimulateParams) -> None:
     if not p.allow_unsuitable:
         _check_suitable(db, p.subject, [(p.speed_mps, p.trial)])
     _check_socket_capture(db, p.subject, p.prosthesis, [(p.speed_mps, p.trial)])
+    _check_duration(db, p.subject, p.duration_s, [(p.speed_mps, p.trial)])
+
+
+def _check_duration(db: Any, subject_code: str, duration_s: float, picks: list[tuple[float, int | None]]) -> None:
+    """A run's metrics need three complete strides after the warm-up: a duration that cannot hold them
+    at the capture's own stride time is refused before queueing (the run would fail saying so)."""
+    from sqlalchemy import select
+
+    from backend.db.models import Subject
+    from gse.sim._assumptions import value
+    from workers.kinds.simulate import pick_capture
+    from workers.runner import JobFailed
+
+    warm = float(value("warmup_s"))
+    subject = db.scalar(select(Subject).where(Subject.code == subject_code))
+    for speed, trial_id in picks:
+        try:
+            capture = pick_capture(db, subject, speed, trial_id)
+        except JobFailed:
+            continue
+        stride = ((capture.analysis or {}).get("spatiotemporal") or {}).get("stride_time_s")
+        if not isinstance(stride, (int, float)) or not stride > 0:
+            continue
+        need = warm + 3.0 * float(stride)
+        if duration_s < need:
+            raise _problem("duration_s", f"{duration_s:g} s cannot hold the 3 complete strides a run's metrics need "
+                                         f"after its {warm:g} s warm-up: trial {capture.id} (for {speed:g} m/s) "
+                                         f"strides every {stride:.2f} s, so give at least {need:.1f} s "
+                                         f"(≥ {warm + 10.0 * float(stride):.0f} s for the paired statistics)")
 
 
 def _check_socket_capture(db: Any, subject_code: str, slug: str, picks: list[tuple[float, int | None]]) -> None:
@@ -453,6 +482,7 @@ def _check_study(db: Any, p: StudyParams) -> None:
     check_reference_id(db, p.reference)
     if not p.allow_unsuitable:
         _check_suitable(db, p.subject, [(v, None) for v in p.speeds_mps])
+    _check_duration(db, p.subject, p.duration_s, [(v, None) for v in p.speeds_mps])
 
 
 register(JobKind("study", "long", StudyParams, "workers.kinds.study:run", min_role="clinician",

@@ -73,6 +73,11 @@ def test_knee_prostheses_on_the_rig_and_the_osl_with_registry_models(client, use
     r = client.post("/api/v1/jobs", json={"kind": "simulate", "params": {
         "subject": "H1", "prosthesis": "osl-knee-ankle", "model_equilibrium": eq}}, headers=users.h("researcher"))
     assert r.status_code == 422
+    # too short to hold three strides after the warm-up: refused with the figure to give instead
+    r = client.post("/api/v1/jobs", json={"kind": "simulate", "params": {
+        "subject": "H1", "prosthesis": "ottobock-3r60", "duration_s": 6}}, headers=users.h("researcher"))
+    assert r.status_code == 422 and r.json()["errors"][0]["loc"] == ["body", "params", "duration_s"], r.text
+    assert "3 complete strides" in r.json()["detail"] and "at least 7." in r.json()["detail"], r.text
     assert client.get("/api/v1/jobs", headers=users.h("admin")).json()["total"] == n_jobs
 
     done = _run(client, users, "simulate", {"subject": "H1", "prosthesis": "osl-knee-ankle", "speed_mps": 1.0,
