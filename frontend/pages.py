@@ -8,6 +8,7 @@ would accept them from.
 from __future__ import annotations
 
 import datetime as dt
+import functools
 import json
 from pathlib import Path
 from typing import Annotated, Any
@@ -108,12 +109,17 @@ templates.env.globals["param_label"] = lambda k: PARAM_LABELS.get(k, k.replace("
 templates.env.globals["kind_title"] = lambda k: KIND_TITLES.get(k, k)
 
 
+@functools.lru_cache(maxsize=1)
+def _catalogue_names() -> dict[str, str]:
+    from gse.catalogue import prostheses
+
+    return {p["slug"]: p["name"] for p in prostheses()}
+
+
 def job_what(j: dict) -> str:
     """What a job does, in a clinician's words: a simulation by its grid cell ("Helix3D · 1.0 m/s · ANN
     control"), a study by its grid, a training by its network; other kinds by their title."""
-    from gse.catalogue import prostheses
-
-    names = {p["slug"]: p["name"] for p in prostheses()}
+    names = _catalogue_names()
     p, kind = j.get("params") or {}, j.get("kind")
     name = lambda slug: names.get(slug, slug)  # noqa: E731
     try:
@@ -374,7 +380,7 @@ def compare_page(request: Request, db: SessionDep, viewer: PageViewer,
         figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, ctrl))
     subjects = list(db.scalars(select(Subject.code).where(Subject.id.in_(
         select(Trial.subject_id).where(Trial.source == "simulated"))).order_by(Subject.code)))
-    legs = panels.leg_rows(data.latest_leg_runs(db, subject or None, sp))
+    legs = panels.leg_rows(data.latest_leg_runs(db, subject or None, sp), _prosthesis_names(db))
     return render(request, "compare.html", viewer, hips=hips, chosen=chosen, controller=ctrl, subject=subject, legs=legs,
                   subjects=subjects, runs=runs, figures=figs, table=panels.interface_table(runs, ctrl),
                   si_rows=panels.si_table(runs, ctrl), reductions=panels.reductions(runs),

@@ -391,24 +391,18 @@ def leg_comparison(study_result: dict | None, names: dict[str, str]) -> dict:
     return {"rows": rows, "paper": (res.get("paper") or {}).get("osl_bypass_rmsd_deg")}
 
 
-def leg_rows(runs: list[Run]) -> dict:
-    """The leg table of :func:`leg_comparison` from stored runs (the comparison page)."""
-    rows = []
-    for r in runs:
-        m = r.metrics
-        si = {e["parameter"]: e.get("si_percent_mean") for e in r.symmetry}
-        row = {"prosthesis": r.prosthesis, "prosthesis_name": r.prosthesis_name, "speed_mps": r.speed_mps,
-               "controller": r.controller, "trial_id": r.trial.id if r.trial else None,
-               "leg_controller_name": LEG_CONTROLLER_LABELS.get(m.get("leg_controller") or "",
-                                                                 m.get("leg_controller") or "–"),
-               "grf_peak_n": (m.get("grf") or {}).get("peak_n"), "stance_percent": m.get("stance_percent"),
-               "interface_fz_n": ((m.get("interface") or {}).get("mean") or {}).get("fz_n")}
-        for j in ("knee", "ankle"):
-            row[j] = {**(m.get(j) or {}), "si_percent": si.get(f"{j}_angle")}
-        rows.append(row)
-    from gse.osl.conversion import PAPER_BYPASS_RMSD_DEG as PAPER_RMSD_DEG
+def leg_rows(runs: list[Run], names: dict[str, str]) -> dict:
+    """The leg table of :func:`leg_comparison` from stored runs (the comparison page): the same rows a
+    study's result holds, formed by the same function from each run's stored summary."""
+    from gse.osl.conversion import PAPER_BYPASS_RMSD_DEG
+    from gse.sim._study import leg_table
 
-    return {"rows": rows, "paper": {j: list(v) for j, v in PAPER_RMSD_DEG.items()} if rows else None}
+    table = leg_table([{**r.metrics, "prosthesis": r.prosthesis, "speed_mps": r.speed_mps, "controller": r.controller,
+                        "symmetry": r.symmetry, "trial_id": r.trial.id if r.trial else None,
+                        **({"models": {"equilibrium": r.models[0], "impedance": r.models[1]}} if r.models else {})}
+                       for r in runs])
+    paper = {j: list(v) for j, v in PAPER_BYPASS_RMSD_DEG.items()}
+    return leg_comparison({"leg_table": table, "paper": {"osl_bypass_rmsd_deg": paper}}, names)
 
 
 def ranking(study_result: dict | None, names: dict[str, str]) -> dict:

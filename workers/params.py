@@ -286,29 +286,39 @@ def _check_simulate(db: Any, p: SimulateParams) -> None:
             raise _problem("trial", f"trial {p.trial} does not exist")
         if t.source != "capture" or db.get(Subject, t.subject_id).code != p.subject:
             raise _problem("trial", f"trial {p.trial} is not a capture of subject {p.subject}")
+    captures = _replayed_captures(db, p.subject, [(p.speed_mps, p.trial)])
     if not p.allow_unsuitable:
-        _check_suitable(db, p.subject, [(p.speed_mps, p.trial)])
-    _check_socket_capture(db, p.subject, p.prosthesis, [(p.speed_mps, p.trial)])
-    _check_duration(db, p.subject, p.duration_s, [(p.speed_mps, p.trial)])
+        _check_suitable(captures)
+    _check_socket_capture(db, p.prosthesis, captures)
+    _check_duration(p.duration_s, captures)
 
 
-def _check_duration(db: Any, subject_code: str, duration_s: float, picks: list[tuple[float, int | None]]) -> None:
-    """A run's metrics need three complete strides after the warm-up: a duration that cannot hold them
-    at the capture's own stride time is refused before queueing (the run would fail saying so)."""
+def _replayed_captures(db: Any, subject_code: str, picks: list[tuple[float, int | None]]) -> list[tuple]:
+    """(speed, trial id asked for, the capture a run at that speed replays), looked up once for the
+    checks below; a speed without a capture to replay is left out (the job fails with that message)."""
     from sqlalchemy import select
 
     from backend.db.models import Subject
-    from gse.sim._assumptions import value
     from workers.kinds.simulate import pick_capture
     from workers.runner import JobFailed
 
-    warm = float(value("warmup_s"))
     subject = db.scalar(select(Subject).where(Subject.code == subject_code))
+    out = []
     for speed, trial_id in picks:
         try:
-            capture = pick_capture(db, subject, speed, trial_id)
+            out.append((speed, trial_id, pick_capture(db, subject, speed, trial_id)))
         except JobFailed:
             continue
+    return out
+
+
+def _check_duration(duration_s: float, captures: list[tuple]) -> None:
+    """A run's metrics need three complete strides after the warm-up: a duration that cannot hold them
+    at the capture's own stride time is refused before queueing (the run would fail saying so)."""
+    from gse.sim._assumptions import value
+
+    warm = float(value("warmup_s"))
+    for speed, _, capture in captures:
         stride = ((capture.analysis or {}).get("spatiotemporal") or {}).get("stride_time_s")
         if not isinstance(stride, (int, float)) or not stride > 0:
             continue
@@ -320,26 +330,19 @@ def _check_duration(db: Any, subject_code: str, duration_s: float, picks: list[t
                                          f"(≥ {warm + 10.0 * float(stride):.0f} s for the paired statistics)")
 
 
-def _check_socket_capture(db: Any, subject_code: str, slug: str, picks: list[tuple[float, int | None]]) -> None:
+def _check_socket_capture(db: Any, slug: str, captures: list[tuple]) -> None:
     """A knee or foot prosthesis replays the residual thigh (or shank) from the capture's hip (and knee)
     angle on the prosthetic side: a capture whose analysis found none is refused before queueing."""
     from sqlalchemy import select
 
-    from backend.db.models import Prosthesis, Subject
-    from workers.kinds.simulate import pick_capture
-    from workers.runner import JobFailed
+    from backend.db.models import Prosthesis
 
     comp = db.scalar(select(Prosthesis.component).where(Prosthesis.slug == slug))
     if comp not in SOCKET_COMPONENTS:
         return
     need = ["hip_flexion"] + (["knee_flexion"] if comp == "foot" else [])
-    subject = db.scalar(select(Subject).where(Subject.code == subject_code))
     side = "left"  # the rig's prosthetic side for knee, foot and knee–ankle runs
-    for speed, trial_id in picks:
-        try:
-            capture = pick_capture(db, subject, speed, trial_id)
-        except JobFailed:
-            continue
+    for speed, trial_id, capture in captures:
         have = ((capture.analysis or {}).get("joint_angles") or {}).get(side)
         if have is None:
             continue  # analysed before the analysis listed its angles: the run says so if they are missing
@@ -353,26 +356,16 @@ def _check_socket_capture(db: Any, subject_code: str, slug: str, picks: list[tup
                                   f"and no thigh, knee and ankle markers to compute it)")
 
 
-def _check_suitable(db: Any, subject_code: str, picks: list[tuple[float, int | None]]) -> None:
+def _check_suitable(captures: list[tuple]) -> None:
     """GSE paper III-A: a capture failing the suitability rule does not drive the robot unless asked.
 
     A capture not yet analysed (or whose SI cannot be formed) is not refused here: its run records
     ``suitable: null``."""
-    from sqlalchemy import select
-
-    from backend.db.models import Subject
     from backend.errors import Problem
     from gse.gait import HIP_SI_LIMIT_PERCENT, KNEE_SI_LIMIT_PERCENT
-    from workers.kinds.simulate import pick_capture
-    from workers.runner import JobFailed
 
-    subject = db.scalar(select(Subject).where(Subject.code == subject_code))
     bad = []
-    for speed, trial_id in picks:
-        try:
-            capture = pick_capture(db, subject, speed, trial_id)
-        except JobFailed:
-            continue  # no capture to replay: the job fails with that message
+    for speed, _, capture in captures:
         a = capture.analysis or {}
         if a.get("suitable") is False:
             s = a.get("suitability") or {}
@@ -472,8 +465,9 @@ def _check_study(db: Any, p: StudyParams) -> None:
             what = "ablation" if p.ablation else "sensitivity"
             raise _problem(what, f"{what} studies the ANN's parts and the rig's uncertainty on hip prostheses; "
                                  f"{', '.join(legs)} {'is' if len(legs) == 1 else 'are'} not a hip prosthesis")
-    for slug in p.prostheses + (["osl-knee-ankle"] if p.osl_models else []):
-        _check_socket_capture(db, p.subject, slug, [(v, None) for v in p.speeds_mps])
+    captures = _replayed_captures(db, p.subject, [(v, None) for v in p.speeds_mps])
+    for slug in dict.fromkeys(p.prostheses + (["osl-knee-ankle"] if p.osl_models else [])):
+        _check_socket_capture(db, slug, captures)
     if p.osl_models:
         _check_subject_prosthesis(db, p.subject, ["osl-knee-ankle"], "osl_models", ("knee-ankle",))
         for i, m in enumerate(p.osl_models):
@@ -481,8 +475,8 @@ def _check_study(db: Any, p: StudyParams) -> None:
             _check_model(db, m.impedance, f"osl_models.{i}.impedance", "impedance")
     check_reference_id(db, p.reference)
     if not p.allow_unsuitable:
-        _check_suitable(db, p.subject, [(v, None) for v in p.speeds_mps])
-    _check_duration(db, p.subject, p.duration_s, [(v, None) for v in p.speeds_mps])
+        _check_suitable(captures)
+    _check_duration(p.duration_s, captures)
 
 
 register(JobKind("study", "long", StudyParams, "workers.kinds.study:run", min_role="clinician",

@@ -389,7 +389,7 @@ def execute(job_id: int, token: str) -> str:
         first = job.started_at
         if ctx.phase == "collect" and first is not None:
             # a parent's last attempt only collects: say how long the whole job took, children included
-            total = (utcnow() - (first if first.tzinfo else first.replace(tzinfo=utcnow().tzinfo))).total_seconds()
+            total = (utcnow() - (first if first.tzinfo else first.replace(tzinfo=dt.timezone.utc))).total_seconds()
             ctx.log(f"succeeded in {total:.1f} s, its child jobs included ({took:.1f} s collecting their results)")
         else:
             ctx.log(f"succeeded in {took:.1f} s")

@@ -13,6 +13,7 @@ inference delay, commands every 25 ms).
 from __future__ import annotations
 
 import time
+from collections import deque
 
 import numpy as np
 
@@ -368,7 +369,7 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
     noise_scale = 1.0 if real_sensors else 0.0
     lag = int(_a("sensor_latency_periods")) if real_sensors else 0
     noise_a = noise_scale * np.deg2rad(_a("angle_noise_deg"))
-    readings: list[dict] = []
+    readings: deque = deque(maxlen=lag + 1)  # the last lag + 1 sensor readings
     lc.step(0.0, {"load_n": 0.0, "knee": 0.0, "knee_v": 0.0, "ankle": 0.0, "thigh_deg": 0.0})
     k = 0
     while k < n:
@@ -386,9 +387,7 @@ def simulate_socket(recording, prosthesis, speed_mps, duration_s, seed, subject_
             + noise_scale * _a("angle_noise_deg") * rng.standard_normal()
         readings.append(s)
         # the controller acts on the reading ``lag`` sensor periods old (the OSL's parse period)
-        c = lc.step(k * dtc, readings[-1 - lag] if len(readings) > lag else readings[0])
-        if len(readings) > lag + 1:
-            readings.pop(0)
+        c = lc.step(k * dtc, readings[0])
         if c is not None:
             cmd_log.append((k * dtc,) + tuple(float(x) for x in c))
     wall = time.perf_counter() - wall0
