@@ -160,5 +160,11 @@ def log_in(browser, server: LabServer, role: str):
 def screenshot(page, name: str) -> Path:
     SCREENSHOTS.mkdir(parents=True, exist_ok=True)
     path = SCREENSHOTS / f"{name}.png"
-    page.screenshot(path=str(path), full_page=True)
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    try:
+        page.screenshot(path=str(path), full_page=True)
+    except PlaywrightTimeout:  # a navigation the page made of itself began under the capture: once more
+        page.wait_for_load_state()
+        page.screenshot(path=str(path), full_page=True, timeout=60_000)
     return path

@@ -71,6 +71,17 @@ def _canvas_share(png: bytes) -> float:
     return float((np.abs(flat - bg).max(axis=1) > 30).mean())
 
 
+def _job_ended(page, status, timeout_ms: int) -> None:
+    """Wait for the job page to show ``status`` (a string or pattern) and then for the reload it makes
+    of itself when the job ends (400 ms later): the reloaded page's job box is no longer live. A
+    screenshot or click in between would race the navigation."""
+    from playwright.sync_api import expect
+
+    expect(page.locator("#job-status")).to_have_text(status, timeout=timeout_ms)
+    expect(page.locator(".job-live[data-live]")).to_have_count(0, timeout=30_000)
+    page.wait_for_load_state()
+
+
 def test_login_rejects_a_wrong_password_then_opens_home(browser, lab):
     from playwright.sync_api import expect
 
@@ -178,11 +189,12 @@ def test_the_simulation_finishes_and_its_trial_has_the_expected_plots(clinician,
 
     page = clinician
     page.goto(f"{lab.url}/jobs/{state['sim_job']}")
-    expect(page.locator("#job-status")).to_have_text("succeeded", timeout=180_000)
+    _job_ended(page, "succeeded", 180_000)
     expect(page.locator("pre.log")).to_contain_text("stored simulated trial")
-    screenshot(page, "job_simulate_done")
     # a small study (two prostheses at 1 m/s under both controllers) runs while the next tests do
     open_trial = page.get_by_role("link", name=re.compile(r"Open simulated trial \d+")).get_attribute("href")
+    state["sim_trial"] = int(open_trial.rstrip("/").rsplit("/", 1)[1])
+    screenshot(page, "job_simulate_done")
     page.goto(lab.url + "/jobs/new?kind=study")
     page.select_option("#p-subject", "H1")
     page.select_option("#p-prostheses", ["otto-7e7", "rcm-hdp"])
@@ -199,7 +211,6 @@ def test_the_simulation_finishes_and_its_trial_has_the_expected_plots(clinician,
     assert params["prostheses"] == ["otto-7e7", "rcm-hdp"] and params["speeds_mps"] == [1.0]
     assert params["controllers"] == ["position", "ann"]
     page.goto(lab.url + open_trial)
-    state["sim_trial"] = int(page.url.rsplit("/", 1)[1])
     for fig_id, expected in (("tracking-position", {"ANN control"}),
                              ("gait-grf", {"left side (prosthetic)"}),
                              ("interface", {"fx", "fy", "fz", "tx", "ty", "tz"})):
@@ -411,7 +422,7 @@ def test_a_running_job_can_be_cancelled_from_its_page(clinician, lab):
     page = clinician
     page.goto(f"{lab.url}/jobs/{job_id}")
     page.get_by_role("button", name="Cancel job").click()
-    expect(page.locator("#job-status")).to_have_text("cancelled", timeout=60_000)
+    _job_ended(page, "cancelled", 60_000)
     expect(page.get_by_role("button", name="Cancel job")).to_have_count(0)
     screenshot(page, "job_cancelled")
 
@@ -498,7 +509,8 @@ def test_an_admin_manages_users_and_reads_the_audit_log(browser, lab):
     row.get_by_label("role of physio@gse-lab.org").select_option("clinician")
     row.get_by_role("button", name="Save role").click()
     expect(page.locator("#users-status")).to_contain_text("physio@gse-lab.org: clinician, active")
-    page.wait_for_timeout(700)  # the page reloads after a change
+    # the page reloads itself after a change; the reloaded page's status line is empty
+    expect(page.locator("#users-status")).to_have_text("", timeout=15_000)
     page.wait_for_load_state()
     row = page.locator("#users-table tr", has_text="physio@gse-lab.org")
     expect(row.get_by_label("role of physio@gse-lab.org")).to_have_value("clinician")
@@ -588,13 +600,11 @@ def _submit_and_wait(page, lab, kind: str, fill, timeout_ms: int = 120_000) -> i
     fill(page)
     page.click("#job-submit")
     page.wait_for_url(re.compile(r".*/jobs/\d+$"))
-    expect(page.locator("#job-status")).to_have_text(re.compile("succeeded|failed|cancelled"), timeout=timeout_ms)
+    _job_ended(page, re.compile("succeeded|failed|cancelled"), timeout_ms)
     job_id = int(page.url.rsplit("/", 1)[1])
     with lab.api("viewer") as api:
         job = api.get(f"/jobs/{job_id}").json()
     assert job["status"] == "succeeded", (kind, job.get("error"))
-    page.wait_for_timeout(500)  # the job page reloads itself when the job ends
-    page.wait_for_load_state()
     return job_id
 
 
