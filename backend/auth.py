@@ -39,7 +39,9 @@ _hasher = PasswordHasher()  # Argon2id, 64 MiB, t=3 (argon2-cffi's RFC 9106 low-
 
 def hash_password(password: str) -> str:
     if len(password) < 8:
-        raise ValueError("password must be at least 8 characters")
+        from backend.services.errors import Invalid
+
+        raise Invalid("password must be at least 8 characters", field="password")
     return _hasher.hash(password)
 
 
@@ -187,12 +189,14 @@ SessionDep = Annotated[Session, Depends(get_db)]
 
 def create_user(db: Session, email: str, role: str, password: str) -> User:
     email = email.strip().lower()
+    from backend.services.errors import Conflict, Invalid
+
     if role not in ROLES:
-        raise ValueError(f"unknown role {role!r} (one of {', '.join(ROLES)})")
+        raise Invalid(f"unknown role {role!r} (one of {', '.join(ROLES)})", field="role")
     if "@" not in email:
-        raise ValueError(f"{email!r} is not an e-mail address")
+        raise Invalid(f"{email!r} is not an e-mail address", field="email")
     if db.scalar(select(User).where(User.email == email)):
-        raise ValueError(f"a user {email} already exists")
+        raise Conflict(f"a user {email} already exists", field="email")
     user = User(email=email, role=role, password_hash=hash_password(password))
     db.add(user)
     db.flush()

@@ -211,7 +211,7 @@ def _prepare_demo(s, url: str) -> list[str]:
 
 def _demo_background(url: str) -> None:
     """Load the demo content through the worker once the API is up."""
-    from backend.services.demo import load_demo_content
+    from backend.demo import load_demo_content
 
     try:
         load_demo_content(url)
@@ -350,6 +350,7 @@ def user_create(email: str, role: Annotated[str, typer.Option(help="viewer|clini
     from backend.auth import create_user
     from backend.db import migrate
     from backend.db.session import session_scope
+    from backend.services.errors import DomainError
 
     migrate.upgrade()
     password = _read_password()
@@ -358,7 +359,7 @@ def user_create(email: str, role: Annotated[str, typer.Option(help="viewer|clini
             user = create_user(db, email, role, password)
             _cli_audit(db, "create", "user", user.id, {"email": user.email, "role": user.role})
             out.print(f"created {user.email} ({user.role}), id {user.id}")
-    except ValueError as exc:
+    except DomainError as exc:
         _fail(str(exc), EXIT_USAGE)
 
 
@@ -372,6 +373,7 @@ def user_password(email: str):
     from backend.db import migrate
     from backend.db.models import User
     from backend.db.session import session_scope
+    from backend.services.errors import DomainError
 
     migrate.upgrade()
     password = _read_password()
@@ -384,7 +386,7 @@ def user_password(email: str):
             ended = set_password(db, user, password)
             audit(db, None, "update", "user", user.id, {"password": "reset", "sessions_ended": ended, "via": "cli"})
             out.print(f"password of {user.email} set; {ended} browser session(s) ended")
-    except ValueError as exc:
+    except DomainError as exc:
         _fail(str(exc), EXIT_USAGE)
 
 

@@ -15,16 +15,7 @@ from starlette.exceptions import HTTPException as StarletteHTTPException
 PROBLEM = "application/problem+json"
 
 
-_SERVER_PATH = re.compile(r"(?<![\w/:.])(?:[A-Za-z]:\\|/)(?:tmp|var|home|root|usr|work|opt|srv|private|proc|etc|mnt|run|data|Users)"
-                          r"(?:[/\\][^\s'\"`:,;()\[\]<>]*)*")
-
-
-def scrub_paths(text: str | None) -> str | None:
-    """A message for users without the server's file-system paths: each becomes its last part
-    (a temporary upload folder's full path told a probe where the lab keeps its files)."""
-    if not text:
-        return text
-    return _SERVER_PATH.sub(lambda m: "…/" + re.split(r"[/\\]", m.group(0).rstrip("/\\"))[-1], text)
+from backend.services.errors import scrub_paths  # noqa: E402  (re-exported for the API edge)
 
 
 class Problem(Exception):
@@ -44,6 +35,24 @@ class Problem(Exception):
 
 def not_found(what: str, ident: Any) -> Problem:
     return Problem(404, f"{what} {ident!s} does not exist")
+
+
+def _statuses() -> list[tuple[type, int]]:
+    from backend.services import errors as e
+
+    # most specific first: the first class an error is an instance of gives its status
+    return [(e.Unsuitable, 422), (e.Invalid, 422), (e.NotFound, 404), (e.Conflict, 409), (e.Forbidden, 403),
+            (e.TooLarge, 413), (e.UnsupportedFormat, 415), (e.TooManyQueued, 429), (e.StorageFull, 507),
+            (e.Unavailable, 503)]
+
+
+def as_problem(exc: Exception) -> Problem:
+    """The one mapping of a domain error (``backend.services.errors``) to its HTTP problem."""
+    status = next((code for cls, code in _statuses() if isinstance(exc, cls)), 422)
+    headers = {"Retry-After": str(max(1, round(exc.retry_after_s)))} if getattr(exc, "retry_after_s", None) else None
+    errors = [{"loc": list(path) if path and path[0] in ("header", "query", "path", "body", "file") else ["body", *path],
+               "msg": msg, **extra} for path, msg, extra in exc.fields]
+    return Problem(status, exc.detail, title=exc.title, errors=errors, headers=headers)
 
 
 def problem_response(status: int, detail: str, *, title: str | None = None,
@@ -70,10 +79,18 @@ def _jsonable_loc(loc: Any) -> list[Any]:
 
 
 def install(app: FastAPI) -> None:
+    from backend.services.errors import DomainError
+
     @app.exception_handler(Problem)
     async def _problem(_req: Request, exc: Problem):
         return problem_response(exc.status, exc.detail, title=exc.title, errors=exc.errors,
                                 type_=exc.type, headers=exc.headers, request=_req)
+
+    @app.exception_handler(DomainError)
+    async def _domain(_req: Request, exc: DomainError):
+        p = as_problem(exc)
+        return problem_response(p.status, p.detail, title=p.title, errors=p.errors, type_=p.type,
+                                headers=p.headers, request=_req)
 
     @app.exception_handler(RequestValidationError)
     async def _validation(_req: Request, exc: RequestValidationError):

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import errno
 import os
 import shutil
 import tempfile
@@ -24,7 +25,12 @@ CHUNK = 1024 * 1024
 
 
 class StorageError(RuntimeError):
-    """The artifact store could not complete an operation (disk full, bucket unreachable, …)."""
+    """The artifact store could not complete an operation (disk full, bucket unreachable, …);
+    ``no_space`` when it was for want of space."""
+
+    def __init__(self, message: str, *, no_space: bool = False):
+        self.no_space = no_space
+        super().__init__(message)
 
 
 @dataclass(frozen=True)
@@ -80,7 +86,8 @@ class ArtifactStore:
                 os.replace(tmp, dest)
             except OSError as exc:
                 _silent_unlink(tmp)
-                raise StorageError(f"could not write {key}: {exc.strerror or exc}") from exc
+                raise StorageError(f"could not write {key}: {exc.strerror or exc}",
+                                   no_space=exc.errno == errno.ENOSPC) from exc
             except BaseException:
                 _silent_unlink(tmp)
                 raise
@@ -131,9 +138,10 @@ class ArtifactStore:
         return int(self.fs.size(self._path(key)))
 
     def delete(self, key: str) -> None:
+        """Delete one object; a missing key, or a key that is a folder (see ``delete_prefix``), is left."""
         try:
             self.fs.rm(self._path(key))
-        except (FileNotFoundError, OSError):
+        except (FileNotFoundError, OSError, ValueError):  # fsspec: ValueError for a folder without recursive
             pass
 
     def delete_prefix(self, prefix: str) -> None:

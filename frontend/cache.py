@@ -16,7 +16,7 @@ from typing import Callable
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session
 
-from backend.db.models import Job, Prosthesis, Subject, Trial
+from backend.db.models import TERMINAL, Job, Prosthesis, Subject, Trial
 
 MAX_ENTRIES = 64
 _lock = threading.Lock()
@@ -29,7 +29,7 @@ def data_version(db: Session) -> tuple:
     # every analysis (and anything else that stores results) ends as a job; the trial's JSON
     # columns are not compared here
     ended = db.execute(select(func.count(Job.id), func.max(Job.finished_at))
-                       .where(Job.status.in_(("succeeded", "failed", "cancelled")))).one()
+                       .where(Job.status.in_(TERMINAL))).one()
     subjects = tuple(db.execute(select(Subject.id, Subject.mass_kg, Subject.group).order_by(Subject.id)).all())
     names = tuple(db.execute(select(Prosthesis.slug, Prosthesis.name).order_by(Prosthesis.id)).all())
     return tuple(trials), tuple(ended), hash(subjects), hash(names)

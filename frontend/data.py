@@ -139,7 +139,7 @@ def trial_reference(db: Session, trial: Trial | None, speed_mps: float | None = 
     """The named, fixed reference a trial is read against (``gse.gait.Reference``): the one its analysis
     names (a lab set without the trial's own subject), else the published set of its speed class."""
     from backend.services import references
-    from backend.errors import Problem
+    from backend.services.errors import DomainError
 
     if trial is None:
         from gse.gait import default_reference
@@ -149,7 +149,7 @@ def trial_reference(db: Session, trial: Trial | None, speed_mps: float | None = 
     if named:
         try:
             return references.reference_for(db, trial, named)
-        except Problem:
+        except DomainError:
             pass  # a lab set since deleted: fall back to the published default
     if speed_mps is not None and trial.speed_mps != speed_mps:
         from gse.gait import default_reference

@@ -10,7 +10,8 @@ from fastapi import FastAPI, Request
 from fastapi.responses import FileResponse, RedirectResponse
 from fastapi.staticfiles import StaticFiles
 
-from backend.errors import Problem, problem_response
+from backend.errors import Problem, as_problem, problem_response
+from backend.services.errors import DomainError
 from backend.settings import get_settings
 from frontend.session import LoginRequired
 from frontend.viewer.pool import ViewerPool
@@ -33,6 +34,10 @@ def install(app: FastAPI) -> None:
 
     # Problems on pages are shown as a page; the API (and anything not a page) keeps its
     # problem+json documents.
+    @app.exception_handler(DomainError)
+    async def _domain(request: Request, exc: DomainError):
+        return await _problem(request, as_problem(exc))
+
     @app.exception_handler(Problem)
     async def _problem(request: Request, exc: Problem):
         path = request.url.path

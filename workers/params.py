@@ -12,9 +12,9 @@ MAX_ID = 2_147_483_647
 
 
 def _problem(field: str, msg: str):
-    from backend.errors import Problem
+    from backend.services.errors import Invalid
 
-    return Problem(422, f"params.{field}: {msg}", errors=[{"loc": ["body", "params", field], "msg": msg}])
+    return Invalid(f"params.{field}: {msg}", fields=[(("params", field), msg)])
 
 
 def _check_trial(db: Any, trial_id: int, field: str = "trial") -> None:
@@ -361,7 +361,7 @@ def _check_suitable(captures: list[tuple]) -> None:
 
     A capture not yet analysed (or whose SI cannot be formed) is not refused here: its run records
     ``suitable: null``."""
-    from backend.errors import Problem
+    from backend.services.errors import Unsuitable
     from gse.gait import HIP_SI_LIMIT_PERCENT, KNEE_SI_LIMIT_PERCENT
 
     bad = []
@@ -382,9 +382,7 @@ def _check_suitable(captures: list[tuple]) -> None:
                f"{KNEE_SI_LIMIT_PERCENT:g} %. Pass allow_unsuitable=true to replay it anyway (the run is marked).")
         limits = {"hip_angle_si_percent_below": HIP_SI_LIMIT_PERCENT,
                   "knee_angle_si_percent_at_most": KNEE_SI_LIMIT_PERCENT}
-        raise Problem(422, msg, title="Unsuitable Capture",
-                      errors=[{"loc": ["body", "params", "allow_unsuitable"], "msg": msg, **b, "limits": limits}
-                              for b in bad])
+        raise Unsuitable(msg, fields=[(("params", "allow_unsuitable"), msg, {**b, "limits": limits}) for b in bad])
 
 
 register(JobKind("simulate", "long", SimulateParams, "workers.kinds.simulate:run", min_role="clinician",

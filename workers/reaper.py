@@ -22,7 +22,7 @@ import uuid
 
 from sqlalchemy import and_, func, or_, select, update
 
-from backend.db.models import Job, JobLog, WorkerNode, utcnow
+from backend.db.models import TERMINAL, Job, JobLog, WorkerNode, utcnow
 from backend.db.session import session_scope
 from backend.settings import get_settings
 
@@ -104,7 +104,7 @@ def reap_once(now: dt.datetime | None = None) -> dict[str, int]:
         ready = []
         for pid in waiting:
             n_open = db.scalar(select(func.count()).select_from(Job).where(
-                Job.parent_id == pid, Job.status.not_in(("succeeded", "failed", "cancelled"))))
+                Job.parent_id == pid, Job.status.not_in(TERMINAL)))
             if not n_open:
                 ready.append(pid)
     for pid in ready:

@@ -30,7 +30,7 @@ class JobKind:
     min_role: str = "clinician"
     description: str = ""
     # Optional check of references against the database, run at submission:
-    # check(db, params) raises backend.errors.Problem(422, ...) naming the bad parameter.
+    # check(db, params) raises backend.services.errors.Invalid(...) naming the bad parameter.
     check: Callable[[Any, Params], None] | None = None
 
     def load_runner(self) -> Callable[..., dict[str, Any]]:

@@ -19,9 +19,9 @@ from typing import Any
 from sqlalchemy import case, func, select, update
 from sqlalchemy.exc import DBAPIError, IntegrityError, OperationalError
 
-from backend.db.models import Job, JobLog, utcnow
+from backend.db.models import TERMINAL, Job, JobLog, utcnow
 from backend.db.session import session_scope
-from backend.errors import Problem, scrub_paths
+from backend.services.errors import DomainError, scrub_paths
 from backend.settings import get_settings
 from backend.storage import get_store
 from gse.errors import GSEError
@@ -29,8 +29,6 @@ from workers.celery_app import TASK_NAME, app
 from workers.registry import get_kind
 
 log = logging.getLogger("gse.worker")
-
-TERMINAL = ("succeeded", "failed", "cancelled")
 
 
 class JobCancelled(Exception):
@@ -100,6 +98,7 @@ class JobContext:
         self.phase = phase
         self.store = get_store()
         self._written: list[str] = []
+        self._on_success: list[tuple[Any, str | None, Any]] = []
         self._last_progress = 0.0
         self._last_stop_check = 0.0
         self._stop = False
@@ -161,13 +160,38 @@ class JobContext:
     def keep_written(self) -> None:
         self._written.clear()
 
+    def on_success(self, write, message: str | None = None, after=None) -> None:
+        """Rows this attempt produced, written only with its ``succeeded``: ``write(db)`` runs in the
+        transaction that marks the job succeeded under this attempt's token, so a superseded, failed
+        or cancelled attempt leaves no rows (its files go with ``discard_written``). It may return a
+        dict merged into the job's result (the new rows' ids); ``message`` is logged after the commit,
+        formatted with that result, and ``after(result)`` called then (work to start once the rows
+        exist, such as queueing their analyses)."""
+        self._on_success.append((write, message, after))
+
     # Fan-out
-    def submit_child(self, kind: str, params: dict[str, Any]) -> int:
+    def submit_child(self, kind: str, params: dict[str, Any], key: str | None = None) -> int | None:
+        """Create and send one child job. With ``key`` (its cell in the fan-out) the child is created
+        at most once per parent: when an earlier or a concurrent attempt of this parent already made
+        that cell, nothing is created or sent and None is returned. Only the attempt that holds the
+        job may submit."""
         from backend.services.jobs import create_job
 
-        with session_scope() as db:
-            child = create_job(db, kind, params, user_id=self.user_id, parent_id=self.job_id)
-            child_id, token, queue = child.id, child.attempt_token, child.queue
+        try:
+            with session_scope() as db:
+                held = db.scalar(select(Job.id).where(Job.id == self.job_id, Job.attempt_token == self.token,
+                                                      Job.cancel_requested.is_(False)))
+                if held is None:
+                    raise JobCancelled("superseded or cancelled while submitting children")
+                if key is not None and db.scalar(select(Job.id).where(Job.parent_id == self.job_id,
+                                                                       Job.child_key == key)) is not None:
+                    return None
+                child = create_job(db, kind, params, user_id=self.user_id, parent_id=self.job_id, child_key=key)
+                child_id, token, queue = child.id, child.attempt_token, child.queue
+        except IntegrityError:
+            if key is None:
+                raise
+            return None  # a concurrent attempt made this cell between the look and the insert
         send(child_id, token, queue)  # the row as committed: no second session to read it back
         return child_id
 
@@ -278,20 +302,50 @@ def _claim(job_id: int, token: str) -> Job | None:
         return job
 
 
+class _Lost(Exception):
+    """The guarded status write found another attempt's token: roll the transaction back."""
+
+
 def _finish(ctx: JobContext, status: str, **values: Any) -> bool:
+    """End this attempt with ``status`` if it still holds the job. A success writes the rows the kind
+    gave to ``ctx.on_success`` in the same transaction: both land, or neither does."""
     values.setdefault("finished_at", utcnow())
-    with session_scope() as db:
-        stmt = update(Job).where(Job.id == ctx.job_id, Job.attempt_token == ctx.token)
-        if status == "succeeded":  # a job that was asked to stop never ends succeeded
-            stmt = stmt.where(Job.cancel_requested.is_(False))
-        res = db.execute(stmt.values(status=status, phase="", **values))
-        ok = res.rowcount == 1
-        parent_id = db.scalar(select(Job.parent_id).where(Job.id == ctx.job_id))
-    if ok and parent_id is not None:
+    writers = ctx._on_success if status == "succeeded" else []
+    ctx._on_success = []
+    messages: list[str] = []
+    afters: list[Any] = []
+    try:
+        with session_scope() as db:
+            stmt = update(Job).where(Job.id == ctx.job_id, Job.attempt_token == ctx.token)
+            if status == "succeeded":  # a job that was asked to stop never ends succeeded
+                stmt = stmt.where(Job.cancel_requested.is_(False))
+            if db.execute(stmt.values(status=status, phase="", **values)).rowcount != 1:
+                raise _Lost()
+            if writers:
+                result = dict(values.get("result") or {})
+                for write, message, after in writers:
+                    result = {**(write(db) or {}), **result}
+                    if message:
+                        messages.append(message)
+                    if after is not None:
+                        afters.append(after)
+                db.execute(update(Job).where(Job.id == ctx.job_id).values(result=result))
+                values["result"] = result
+            parent_id = db.scalar(select(Job.parent_id).where(Job.id == ctx.job_id))
+    except _Lost:
+        return False
+    for message in messages:
+        ctx.log(message.format(**values["result"]))
+    for after in afters:
+        try:
+            after(values["result"])
+        except Exception:  # the job has succeeded; what follows it is not part of its outcome
+            log.warning("job %s: a follow-up after its success failed", ctx.job_id, exc_info=True)
+    if parent_id is not None:
         if status == "failed":
             cancel_siblings(parent_id, ctx.job_id)
         resume_parent_if_done(parent_id)
-    return ok
+    return True
 
 
 def cancel_siblings(parent_id: int, failed_id: int) -> None:
@@ -380,8 +434,8 @@ def execute(job_id: int, token: str) -> str:
                        progress_message="done"):
             ctx.discard_written()
             if _cancel_requested(job_id, token):  # cancelled after its last check: not a success
-                _finish(ctx, "cancelled", progress_message="cancelled")
-                cancel_children(job_id)
+                if _finish(ctx, "cancelled", progress_message="cancelled"):
+                    cancel_children(job_id)
                 return "cancelled"
             return "superseded"
         ctx.keep_written()
@@ -399,14 +453,17 @@ def execute(job_id: int, token: str) -> str:
         return "waiting"
     except JobCancelled:
         ctx.discard_written()
-        _finish(ctx, "cancelled", progress_message="cancelled")
+        # only the attempt that still holds the job may stop its children: a stale one (superseded
+        # by the reaper) raising JobCancelled here must leave the live attempt's children alone
+        if not _finish(ctx, "cancelled", progress_message="cancelled"):
+            return "superseded"
         cancel_children(job_id)
         return "cancelled"
     except JobFailed as exc:
         ctx.discard_written()
         _fail(ctx, exc.reason, exc.detail)
         return "failed"
-    except Problem as exc:  # a service-layer refusal (bad reference, store failure) raised in a job
+    except DomainError as exc:  # a service-layer refusal (bad reference, store failure) raised in a job
         ctx.discard_written()
         _fail(ctx, exc.detail, traceback.format_exc(limit=8))
         return "failed"

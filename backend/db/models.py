@@ -266,12 +266,14 @@ class ModelSubject(Base):
 
 
 JOB_STATUSES = ("queued", "running", "succeeded", "failed", "cancelled")
+TERMINAL = JOB_STATUSES[2:]  # a job in one of these has ended
 
 
 class Job(Base):
     __tablename__ = "jobs"
     __table_args__ = (
         UniqueConstraint("submitted_by", "idempotency_key"),
+        UniqueConstraint("parent_id", "child_key", name="uq_jobs_parent_child_key"),
         Index("ix_jobs_status_heartbeat", "status", "heartbeat_at"),
     )
 
@@ -304,6 +306,9 @@ class Job(Base):
     phase: Mapped[str] = mapped_column(String(16), default="")
     reserved_by: Mapped[str | None] = mapped_column(String(200), nullable=True)  # worker holding the message
     not_before: Mapped[dt.datetime | None] = mapped_column(nullable=True)  # a retry's back-off
+    # a child's place in its parent's fan-out (its grid cell): two attempts of the parent, or a stale
+    # one beside the live one, can never submit the same cell twice
+    child_key: Mapped[str | None] = mapped_column(String(64), nullable=True)
 
     children: Mapped[list["Job"]] = relationship(order_by="Job.id", viewonly=True)
 

@@ -116,11 +116,7 @@ def list_users(db: SessionDep, _admin: Admin, limit: LimitQ = 50, offset: Offset
 
 @router.post("/users", response_model=UserOut, status_code=201, summary="Create a user (admin)")
 def add_user(body: UserCreate, request: Request, db: SessionDep, admin: Admin):
-    try:
-        user = create_user(db, body.email, body.role, body.password)
-    except ValueError as exc:
-        status = 409 if "already exists" in str(exc) else 422
-        raise Problem(status, str(exc)) from None
+    user = create_user(db, body.email, body.role, body.password)  # Invalid → 422, Conflict → 409
     audit(db, admin, "create", "user", user.id, {"email": user.email, "role": user.role}, request)
     db.commit()
     return user

@@ -12,6 +12,7 @@ from sqlalchemy.orm import selectinload
 
 from backend.auth import Clinician, SessionDep, Viewer, audit
 from backend.db.models import Job, Prosthesis, Trial, TrialFile, TrialStream
+from backend.services.errors import Unavailable
 from backend.errors import Problem, not_found
 from backend.routers.common import IdPath, IdQuery, LimitQ, OffsetQ, ReleasingRoute, paginate
 from backend.schemas import CyclesOut, Page, TrialOut
@@ -37,9 +38,8 @@ def start_analysis(db, trial: Trial, user_id: int | None, reference: str | None 
     params = {"trial": trial.id, **({"reference": reference} if reference else {})}
     try:
         job, _ = job_service.submit(db, "analyze", params, user_id=user_id)
-    except Problem as exc:
-        job_id = getattr(exc, "job_id", None)
-        job = db.get(Job, job_id) if job_id else None
+    except Unavailable as exc:  # the broker was down: the job was made, and failed saying so
+        job = db.get(Job, exc.job_id) if exc.job_id else None
     if job is not None:
         trial.analysis_job_id = job.id
         trial.analysis = None

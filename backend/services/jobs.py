@@ -11,35 +11,35 @@ from sqlalchemy import func, select, update
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from backend.db.models import Job, utcnow
-from backend.errors import Problem, scrub_paths
+from backend.db.models import TERMINAL, Job, utcnow
+from backend.services.errors import Invalid, TooManyQueued, Unavailable, scrub_paths
 from backend.settings import get_settings
 from workers.registry import KINDS, get_kind
 
-TERMINAL = ("succeeded", "failed", "cancelled")
 
 
 def validate_params(kind_name: str, params: dict[str, Any] | None):
     try:
         kind = get_kind(kind_name)
     except KeyError as exc:
-        raise Problem(422, str(exc.args[0]), errors=[{"loc": ["body", "kind"], "msg": str(exc.args[0])}]) from None
+        raise Invalid(str(exc.args[0]), field="kind") from None
     try:
         return kind, kind.params(**(params or {}))
     except ValidationError as exc:
-        errors = [{"loc": ["body", "params", *[str(p) for p in e["loc"]]], "msg": e["msg"]} for e in exc.errors()]
-        names = ", ".join(".".join(str(p) for p in e["loc"][2:]) or "params" for e in errors)
-        raise Problem(422, f"invalid parameters for {kind_name}: {names}", errors=errors) from None
+        fields = [(("params", *[str(p) for p in e["loc"]]), e["msg"]) for e in exc.errors()]
+        names = ", ".join(".".join(path[1:]) or "params" for path, _ in fields)
+        raise Invalid(f"invalid parameters for {kind_name}: {names}", fields=fields) from None
 
 
 def create_job(db: Session, kind_name: str, params: dict[str, Any] | None, *, user_id: int | None,
-               parent_id: int | None = None, idempotency_key: str | None = None) -> Job:
+               parent_id: int | None = None, idempotency_key: str | None = None,
+               child_key: str | None = None) -> Job:
     kind, model = validate_params(kind_name, params)
     if kind.check is not None:
         kind.check(db, model)
     # The first attempt's token is set here, so sending needs no second write.
     job = Job(kind=kind.name, queue=kind.queue, params=model.model_dump(mode="json"), status="queued",
-              submitted_by=user_id, parent_id=parent_id, idempotency_key=idempotency_key,
+              submitted_by=user_id, parent_id=parent_id, idempotency_key=idempotency_key, child_key=child_key,
               max_attempts=get_settings().job_max_attempts, attempt_token=uuid.uuid4().hex, enqueued_at=utcnow())
     db.add(job)
     db.flush()
@@ -78,10 +78,8 @@ def submit(db: Session, kind_name: str, params: dict[str, Any] | None, *, user_i
         db.execute(update(Job).where(Job.id == job.id).values(
             status="failed", finished_at=utcnow(), error_reason=f"the job broker is unreachable: {exc}"))
         db.commit()
-        problem = Problem(503, f"the job broker is unreachable; job {job.id} was not queued ({exc})",
-                          headers={"Retry-After": "10"})
-        problem.job_id = job.id
-        raise problem from exc
+        raise Unavailable(f"the job broker is unreachable; job {job.id} was not queued ({exc})",
+                          retry_after_s=10, job_id=job.id) from exc
     # The row as committed: queued, no children yet (a worker may already be running it; the
     # answer describes the submission, and GET /jobs/{id} the moment after).
     return job, True
@@ -92,9 +90,9 @@ def _same_request(existing: Job, kind_name: str, params: dict[str, Any] | None) 
     Idempotency-Key draft: a different body under a used key is a client error)."""
     _kind, model = validate_params(kind_name, params)
     if existing.kind != kind_name or existing.params != model.model_dump(mode="json"):
-        raise Problem(422, f"this Idempotency-Key was already used for job {existing.id} with a different "
-                           "kind or parameters; use a new key for a new request",
-                      errors=[{"loc": ["header", "Idempotency-Key"], "msg": "reused with a different request"}])
+        raise Invalid(f"this Idempotency-Key was already used for job {existing.id} with a different "
+                      "kind or parameters; use a new key for a new request",
+                      fields=[(("header", "Idempotency-Key"), "reused with a different request")])
     return existing
 
 
@@ -104,8 +102,8 @@ def _within_queue_limit(db: Session, user_id: int) -> None:
     waiting = db.scalar(select(func.count()).select_from(Job).where(
         Job.submitted_by == user_id, Job.status == "queued", Job.parent_id.is_(None))) or 0
     if waiting >= limit:
-        raise Problem(429, f"you already have {waiting} jobs waiting (at most {limit}); wait for some to start "
-                           "or cancel some", headers={"Retry-After": "30"})
+        raise TooManyQueued(f"you already have {waiting} jobs waiting (at most {limit}); wait for some to start "
+                            "or cancel some", retry_after_s=30)
 
 
 def cancel(db: Session, job: Job) -> Job:

@@ -17,7 +17,7 @@ from sqlalchemy import func, select
 from sqlalchemy.orm import Session, selectinload
 
 from backend.db.models import GaitReference, Subject, Trial
-from backend.errors import Problem, not_found
+from backend.services.errors import Invalid, NotFound
 from backend.storage import get_store
 
 LAB_PREFIX = "lab-"
@@ -70,7 +70,7 @@ def get_reference(db: Session, reference_id: str, exclude_subject_id: int | None
         return ref
     row = _lab_row(db, reference_id)
     if row is None:
-        raise not_found("reference", reference_id)
+        raise NotFound("reference", reference_id)
     return _lab_reference(row, exclude_subject_id)
 
 
@@ -94,8 +94,8 @@ def check_reference_id(db: Session, reference_id: str | None) -> None:
     if reference_id is None:
         return
     if _core().published_reference(reference_id) is None and _lab_row(db, reference_id) is None:
-        raise Problem(422, f"params.reference: unknown reference {reference_id!r} (GET /references lists them)",
-                      errors=[{"loc": ["body", "params", "reference"], "msg": f"unknown reference {reference_id!r}"}])
+        raise Invalid(f"params.reference: unknown reference {reference_id!r} (GET /references lists them)",
+                      fields=[(("params", "reference"), f"unknown reference {reference_id!r}")])
 
 
 def reference_for(db: Session, trial: Trial, reference_id: str | None = None):
@@ -138,10 +138,10 @@ def create_reference(db: Session, *, name: str, trial_ids: list[int], user_id: i
     """Freeze a named reference from analysed captures; the next version when the name exists."""
     name = name.strip()
     if not name:
-        raise Problem(422, "name: a reference needs a name", errors=[{"loc": ["body", "name"], "msg": "empty"}])
+        raise Invalid("name: a reference needs a name", fields=[(("name",), "empty")])
     ids = list(dict.fromkeys(trial_ids))
     if not ids:
-        raise Problem(422, "trial_ids: choose at least one capture", errors=[{"loc": ["body", "trial_ids"], "msg": "empty"}])
+        raise Invalid("trial_ids: choose at least one capture", fields=[(("trial_ids",), "empty")])
     trials = {t.id: t for t in db.scalars(select(Trial).where(Trial.id.in_(ids)).options(selectinload(Trial.subject)))}
     problems = []
     contributions = []
@@ -160,8 +160,7 @@ def create_reference(db: Session, *, name: str, trial_ids: list[int], user_id: i
             else:
                 contributions.append({"trial_id": tid, "subject_id": t.subject_id, "bands": bands})
     if problems:
-        raise Problem(422, "trial_ids: " + "; ".join(problems),
-                      errors=[{"loc": ["body", "trial_ids"], "msg": m} for m in problems])
+        raise Invalid("trial_ids: " + "; ".join(problems), fields=[(("trial_ids",), m) for m in problems])
     speeds = [trials[i].speed_mps for i in ids if trials[i].speed_mps is not None]
     speed = float(np.mean(speeds)) if speeds else None
     legs = [leg_length_m(trials[i].subject) for i in ids]

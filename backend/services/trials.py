@@ -24,7 +24,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session
 
 from backend.db.models import Job, Prosthesis, Subject, Trial, TrialFile, TrialStream
-from backend.errors import Problem
+from backend.services.errors import Invalid, StorageFull, TooLarge, Unavailable, UnsupportedFormat
 from backend.services.streams import recording_meta, store_streams
 from backend.storage import CHUNK, ArtifactStore, StorageError
 from gse.errors import GaitDataError, UnsupportedFormatError
@@ -39,7 +39,7 @@ def safe_filename(name: str | None) -> str:
     name = name.replace("\\", "/").split("/")[-1]
     name = _NAME_OK.sub("_", name).strip("._")
     if not name:
-        raise Problem(422, "an uploaded file has no usable name", errors=[{"loc": ["body", "file"], "msg": "empty name"}])
+        raise Invalid("an uploaded file has no usable name", fields=[(("file",), "empty name")])
     return name[:200]
 
 
@@ -59,8 +59,7 @@ def stage_uploads(parts: Iterable[tuple[str | None, BinaryIO, str | None]], fold
     for raw_name, src, ctype in parts:
         name = safe_filename(raw_name)
         if any(s.name == name for s in staged):
-            raise Problem(422, f"two uploaded files are both named {name}",
-                          errors=[{"loc": ["body", "file"], "msg": f"duplicate file name {name}"}])
+            raise Invalid(f"two uploaded files are both named {name}", fields=[(("file",), f"duplicate file name {name}")])
         dest = folder / name
         digest = hashlib.sha256()
         size = 0
@@ -69,15 +68,14 @@ def stage_uploads(parts: Iterable[tuple[str | None, BinaryIO, str | None]], fold
                 size += len(chunk)
                 total += len(chunk)
                 if total > limit:
-                    raise Problem(413, f"the upload is larger than the limit of {limit // (1024 * 1024)} MiB")
+                    raise TooLarge(f"the upload is larger than the limit of {limit // (1024 * 1024)} MiB")
                 digest.update(chunk)
                 out.write(chunk)
         if size == 0:
-            raise Problem(422, f"{name}: the file is empty", errors=[{"loc": ["body", "file"], "msg": "empty file"}])
+            raise Invalid(f"{name}: the file is empty", fields=[(("file",), "empty file")])
         staged.append(StagedFile(name, dest, digest.hexdigest(), size, ctype or "application/octet-stream"))
     if not staged:
-        raise Problem(422, "no file was uploaded: send one or more 'file' parts",
-                      errors=[{"loc": ["body", "file"], "msg": "field required"}])
+        raise Invalid("no file was uploaded: send one or more 'file' parts", fields=[(("file",), "field required")])
     return staged
 
 
@@ -87,9 +85,9 @@ def read_staged(staged: list[StagedFile]) -> Recording:
     try:
         return read_isolated([s.path for s in staged])
     except UnsupportedFormatError as exc:
-        raise Problem(415, str(exc)) from None
+        raise UnsupportedFormat(str(exc)) from None
     except GaitDataError as exc:
-        raise Problem(422, str(exc), errors=[{"loc": ["body", "file"], "msg": str(exc)}]) from None
+        raise Invalid(str(exc), fields=[(("file",), str(exc))]) from None
 
 
 def resolve_prosthesis(db: Session, slug: str | None, field: str = "prosthesis") -> Prosthesis | None:
@@ -97,7 +95,7 @@ def resolve_prosthesis(db: Session, slug: str | None, field: str = "prosthesis")
         return None
     p = db.scalar(select(Prosthesis).where(Prosthesis.slug == slug))
     if p is None:
-        raise Problem(422, f"{field}: unknown prosthesis {slug!r}", errors=[{"loc": ["body", field], "msg": "unknown slug"}])
+        raise Invalid(f"{field}: unknown prosthesis {slug!r}", fields=[((field,), "unknown slug")])
     return p
 
 
@@ -138,9 +136,9 @@ def file_speed(value: Any) -> float | None:
         or not 0 < value <= 5
     if bad:
         shown = repr(value)[:60]
-        raise Problem(422, f"speed_mps: the file's metadata gives the walking speed as {shown}; it must be a number "
-                           "of m/s above 0 and at most 5 (give speed_mps in the form to override it)",
-                      errors=[{"loc": ["file", "meta", "speed_mps"], "msg": "must be a number in (0, 5] m/s"}])
+        raise Invalid(f"speed_mps: the file's metadata gives the walking speed as {shown}; it must be a number "
+                      "of m/s above 0 and at most 5 (give speed_mps in the form to override it)",
+                      fields=[(("file", "meta", "speed_mps"), "must be a number in (0, 5] m/s")])
     return float(value)
 
 
@@ -178,7 +176,7 @@ def draft_trial(store: ArtifactStore, *, subject_id: int | None, recording: Reco
         stream_rows = store_streams(store, prefix, recording)
     except StorageError as exc:
         store.delete_prefix(prefix)
-        raise Problem(507 if "No space" in str(exc) else 503, f"the artifact store failed: {exc}") from exc
+        raise (StorageFull if exc.no_space else Unavailable)(f"the artifact store failed: {exc}") from exc
     except BaseException:
         store.delete_prefix(prefix)
         raise
@@ -199,8 +197,7 @@ def upload_trial(db: Session, store: ArtifactStore, *, subject_id: int, parts, s
                  prosthesis_slug: str | None, notes: str, user_id: int | None, limit: int) -> Trial:
     subject = db.get(Subject, subject_id)
     if subject is None:
-        raise Problem(422, f"subject_id: subject {subject_id} does not exist",
-                      errors=[{"loc": ["body", "subject_id"], "msg": "unknown subject"}])
+        raise Invalid(f"subject_id: subject {subject_id} does not exist", fields=[(("subject_id",), "unknown subject")])
     prosthesis = resolve_prosthesis(db, prosthesis_slug)
     tmp = Path(tempfile.mkdtemp(prefix="gse-upload-"))
     try:

@@ -50,9 +50,9 @@ def run(ctx: JobContext, p) -> dict:
     ctx.check_cancel()
     ctx.track(key)
     ctx.store.put_bytes(key, json.dumps(bands, allow_nan=False).encode())
-    with session_scope() as db:
-        # Only the trial's current analysis job may write its document.
-        db.execute(update(Trial).where(Trial.id == p.trial, Trial.analysis_job_id == ctx.job_id)
-                   .values(analysis=doc))
+    def write(db) -> None:  # only the trial's current analysis job may write its document, with its success
+        db.execute(update(Trial).where(Trial.id == p.trial, Trial.analysis_job_id == ctx.job_id).values(analysis=doc))
+
+    ctx.on_success(write)
     ctx.log(f"{sum(doc['cycles'].values())} cycles; suitable: {doc['suitable']}; reference: {reference.label()}")
     return doc

@@ -78,12 +78,14 @@ def insert_camargo(db, index, drafts, name: str, root: Path, job_id: int) -> tup
 def import_camargo(ctx: JobContext, root: Path, name: str, analyze: bool) -> dict[str, Any]:
     index, drafts = camargo_drafts(ctx, root, (0.0, 0.95))
     ctx.progress(0.96, "recording the trials")
-    with session_scope() as db:
+
+    def write(db) -> dict:  # with the job's success, in its transaction: everything or nothing
         bench_id, trial_ids = insert_camargo(db, index, drafts, name, root, ctx.job_id)
-    if analyze:
-        _queue_analyses(trial_ids, ctx.user_id)
-    return {"benchmark": bench_id, "subjects": sorted(index.subjects), "trials": len(trial_ids),
-            "trial_ids": trial_ids}
+        return {"benchmark": bench_id, "trial_ids": trial_ids}
+
+    ctx.on_success(write, "stored benchmark {benchmark}",
+                   after=(lambda r: _queue_analyses(r["trial_ids"], ctx.user_id)) if analyze else None)
+    return {"subjects": sorted(index.subjects), "trials": len(drafts)}
 
 
 def import_demo(ctx: JobContext, seed: int) -> dict[str, Any]:
@@ -117,13 +119,16 @@ def import_demo(ctx: JobContext, seed: int) -> dict[str, Any]:
     finally:
         shutil.rmtree(work, ignore_errors=True)
     ctx.progress(0.96, "recording the trials")
-    with session_scope() as db:  # everything appears together, or nothing
+
+    def write(db) -> dict:  # with the job's success, in its transaction: everything or nothing
         capture_ids = [d.insert(db).id for d in capture_drafts]
         bench_id, trial_ids = insert_camargo(db, index, bench_drafts, "demo benchmark (synthetic)",
                                              work / "benchmark", ctx.job_id)
-    _queue_analyses(capture_ids, ctx.user_id)
-    return {"benchmark": bench_id, "subjects": sorted(index.subjects), "trials": len(trial_ids),
-            "trial_ids": trial_ids, "captures": capture_ids}
+        return {"benchmark": bench_id, "trial_ids": trial_ids, "captures": capture_ids}
+
+    ctx.on_success(write, "stored benchmark {benchmark} and {trials} demo captures".replace(
+        "{trials}", str(len(capture_drafts))), after=lambda r: _queue_analyses(r["captures"], ctx.user_id))
+    return {"subjects": sorted(index.subjects), "trials": len(bench_drafts)}
 
 
 def _queue_analyses(trial_ids: list[int], user_id: int | None) -> None:

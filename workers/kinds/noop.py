@@ -33,8 +33,8 @@ def _sleep(ctx: JobContext, seconds: float) -> None:
 
 def _fan_out(ctx: JobContext, p) -> dict:
     if ctx.phase != "collect":
-        for child in p.children:
-            ctx.submit_child("noop", child)
+        for i, child in enumerate(p.children):
+            ctx.submit_child("noop", child, key=str(i))
         ctx.log(f"submitted {len(p.children)} child jobs")
         ctx.wait_for_children()
     kids = succeeded_children(ctx.job_id)

@@ -39,14 +39,15 @@ def _recordings(ctx: JobContext, trials: list[Trial], lo: float, hi: float) -> l
     return out
 
 
-def _store_dir(ctx: JobContext, model_id: int, folder: Path, names: dict[str, Path], db) -> list[str]:
-    stored = []
+def _store_files(ctx: JobContext, folder_key: str, names: dict[str, Path]) -> list[dict]:
+    """Put a model's files in the store (tracked: removed unless the job succeeds); the artifact rows
+    to write for them with the job's success."""
+    rows = []
     for path in names.values():
-        key = ctx.track(f"models/{model_id}/{path.name}")
+        key = ctx.track(f"{folder_key}/{path.name}")
         obj = ctx.store.put_file(key, path)
-        db.add(ModelArtifact(model_id=model_id, name=path.name, sha256=obj.sha256, size=obj.size, key=key))
-        stored.append(path.name)
-    return stored
+        rows.append({"name": path.name, "sha256": obj.sha256, "size": obj.size, "key": key})
+    return rows
 
 
 def _load(ctx: JobContext, model_id: int, kind: str | None = None):
@@ -112,33 +113,39 @@ def train(ctx: JobContext, p) -> dict:
     folder = Path(tempfile.mkdtemp(prefix="gse-train-"))
     try:
         paths = model.save(folder)
-        with session_scope() as db:
-            m = TrainedModel(kind=p.network, name=f"{p.network} on benchmark {bench_id}",
-                             architecture={"network": record["architecture"], "inputs": record["inputs"],
-                                           "outputs": record["outputs"], "window": 50},
-                             trainable_parameters=record["trainable_parameters"],
-                             metrics={"loss": record["loss"], "epochs_run": record["epochs_run"],
-                                      "best_epoch": record["best_epoch"], "n_windows": record["n_windows"],
-                                      "windows_per_s": record["windows_per_s"],
-                                      "training_time_s": record["training_time_s"]},
-                             normalization=json.loads(paths["normalization"].read_text()),
-                             lineage={"benchmark": bench_id, "subjects": record["lineage"]["subjects"],
-                                      "holdout_subjects": record["lineage"]["holdout_subjects"],
-                                      "trials": trial_ids, "trial_names": record["lineage"]["trials"]},
-                             hyperparameters=record["hyperparameters"], code_version=record["code_version"],
-                             job_id=ctx.job_id, created_by=ctx.user_id)
-            db.add(m)
-            db.flush()
-            _store_dir(ctx, m.id, folder, paths, db)
-            for code in record["lineage"]["subjects"]:
-                sid = db.scalar(select(Subject.id).where(Subject.code == code))
-                if sid is not None:
-                    db.add(ModelSubject(model_id=m.id, subject_id=sid))
-            model_id = m.id
+        normalization = json.loads(paths["normalization"].read_text())
+        # the files under this job's own folder; the model's rows only with the job's success
+        artifacts = _store_files(ctx, f"models/job-{ctx.job_id}-{ctx.token[:12]}", paths)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
-    ctx.log(f"stored model {model_id}")
-    return {"model_id": model_id, "epochs_run": record["epochs_run"],
+
+    def write(db) -> dict:
+        m = TrainedModel(kind=p.network, name=f"{p.network} on benchmark {bench_id}",
+                         architecture={"network": record["architecture"], "inputs": record["inputs"],
+                                       "outputs": record["outputs"], "window": 50},
+                         trainable_parameters=record["trainable_parameters"],
+                         metrics={"loss": record["loss"], "epochs_run": record["epochs_run"],
+                                  "best_epoch": record["best_epoch"], "n_windows": record["n_windows"],
+                                  "windows_per_s": record["windows_per_s"],
+                                  "training_time_s": record["training_time_s"]},
+                         normalization=normalization,
+                         lineage={"benchmark": bench_id, "subjects": record["lineage"]["subjects"],
+                                  "holdout_subjects": record["lineage"]["holdout_subjects"],
+                                  "trials": trial_ids, "trial_names": record["lineage"]["trials"]},
+                         hyperparameters=record["hyperparameters"], code_version=record["code_version"],
+                         job_id=ctx.job_id, created_by=ctx.user_id)
+        db.add(m)
+        db.flush()
+        for a in artifacts:
+            db.add(ModelArtifact(model_id=m.id, **a))
+        for code in record["lineage"]["subjects"]:
+            sid = db.scalar(select(Subject.id).where(Subject.code == code))
+            if sid is not None:
+                db.add(ModelSubject(model_id=m.id, subject_id=sid))
+        return {"model_id": m.id}
+
+    ctx.on_success(write, "stored model {model_id}")
+    return {"epochs_run": record["epochs_run"],
             "loss": {"train": record["loss"]["train"], "val": record["loss"]["val"],
                      **({"holdout": record["loss"]["holdout"]} if "holdout" in record["loss"] else {})},
             "trainable_parameters": record["trainable_parameters"], "windows_per_s": record["windows_per_s"]}
@@ -156,19 +163,26 @@ def evaluate(ctx: JobContext, p) -> dict:
     ctx.progress(0.45, "predicting")
     result = evaluate_model(model, recordings).to_dict()
     ctx.check_cancel()
-    key = ctx.track(f"models/{p.model}/evaluation.json")
+    key = ctx.track(f"models/{p.model}/evaluation-job-{ctx.job_id}-{ctx.token[:12]}.json")
     body = json.dumps(result, allow_nan=False).encode()
     obj = ctx.store.put_bytes(key, body)
-    with session_scope() as db:
+
+    def write(db) -> None:  # the model's new figures and their file, with the job's success
         m = db.get(TrainedModel, p.model)
+        if m is None:
+            raise JobFailed(f"model {p.model} was deleted while it was evaluated")
         m.metrics = {**(m.metrics or {}), "pearson": result["pearson"], "paper_pearson": result["paper_pearson"],
                      "evaluation_job_id": ctx.job_id}
         old = db.scalar(select(ModelArtifact).where(ModelArtifact.model_id == p.model,
                                                     ModelArtifact.name == "evaluation.json"))
         if old is not None:
+            replaced.append(old.key)
             db.delete(old)
             db.flush()
         db.add(ModelArtifact(model_id=p.model, name="evaluation.json", sha256=obj.sha256, size=obj.size, key=key))
+
+    replaced: list[str] = []
+    ctx.on_success(write, after=lambda _r: [ctx.store.delete(k) for k in replaced if k != key])
     return {"model_id": p.model, "pearson": result["pearson"], "paper_pearson": result["paper_pearson"],
             "subjects": result.get("subjects")}
 
@@ -213,9 +227,8 @@ def bypass(ctx: JobContext, p) -> dict:
                         notes=f"OSL bypass ({p.step} steps) following benchmark trial {trial_id}",
                         extra_meta={"benchmark_trial_id": trial_id, "step": p.step,
                                     "models": [p.model_equilibrium, p.model_impedance], "rmsd_deg": doc["rmsd_deg"]})
-    with session_scope() as db:
-        new_id = draft.insert(db).id
-    return {"trial_id": new_id, "benchmark_trial_id": trial_id, **doc}
+    ctx.on_success(lambda db: {"trial_id": draft.insert(db).id}, "stored simulated trial {trial_id}")
+    return {"benchmark_trial_id": trial_id, **doc}
 
 
 # --- export ------------------------------------------------------------------------------------------
@@ -230,9 +243,17 @@ def export(ctx: JobContext, p) -> dict[str, Any]:
         ctx.progress(0.8, "storing artifacts")
         with session_scope() as db:
             names = {a.name for a in db.scalars(select(ModelArtifact).where(ModelArtifact.model_id == p.model))}
-            fresh = {k: v for k, v in paths.items() if v.name not in names}
-            _store_dir(ctx, p.model, folder, fresh, db)
+        fresh = {k: v for k, v in paths.items() if v.name not in names}
+        artifacts = _store_files(ctx, f"models/{p.model}/job-{ctx.job_id}-{ctx.token[:12]}", fresh)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
+
+    def write(db) -> None:  # the new files' rows with the job's success; a name made meanwhile is kept
+        have = {a.name for a in db.scalars(select(ModelArtifact).where(ModelArtifact.model_id == p.model))}
+        for a in artifacts:
+            if a["name"] not in have:
+                db.add(ModelArtifact(model_id=p.model, **a))
+
+    ctx.on_success(write)
     base = f"/api/v1/models/{p.model}/artifacts"
     return {"model_id": p.model, "artifacts": {k: f"{base}/{v.name}" for k, v in paths.items()}}

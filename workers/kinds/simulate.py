@@ -144,10 +144,10 @@ def run(ctx: JobContext, p) -> dict:
                                     **({"models": metrics["models"]} if metrics.get("models") else {}),
                                     "summary": summary, "symmetry": metrics.get("symmetry", []),
                                     **{k: metrics[k] for k in MARKS}})
-    with session_scope() as db:
-        trial_id = draft.insert(db).id
-    ctx.log(f"stored simulated trial {trial_id} in {time.perf_counter() - t_store:.2f} s")
-    return {"trial_id": trial_id, "capture_trial_id": capture_id, **metrics}
+    ctx.log(f"stored the simulated trial's files in {time.perf_counter() - t_store:.2f} s")
+    # the trial's rows are written with the job's success, in one transaction (none if it loses)
+    ctx.on_success(lambda db: {"trial_id": draft.insert(db).id}, "stored simulated trial {trial_id}")
+    return {"capture_trial_id": capture_id, **metrics}
 
 
 def _load_cell(store, p):

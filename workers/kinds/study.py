@@ -99,21 +99,28 @@ def child_specs(ctx: JobContext, p) -> list[tuple[str, dict]]:
     return specs
 
 
+def cell_key(i: int, kind: str, params: dict) -> str:
+    """A child's key: its place in the grid and what it runs (the grid is deterministic for the
+    study's parameters), so a re-run of the submit phase finds the cells already made."""
+    import hashlib
+    import json
+
+    digest = hashlib.sha256(json.dumps([kind, params], sort_keys=True).encode()).hexdigest()[:20]
+    return f"{i:05d}-{digest}"
+
+
 def submit(ctx: JobContext, p) -> None:
-    """Submit the children an earlier attempt of this job did not (a retry must not duplicate them)."""
-    from sqlalchemy import func
-
-    from backend.db.models import Job
-
+    """Submit the study's children, each keyed by its cell: cells an earlier (or a concurrent, stale)
+    attempt of this job made are not made again."""
     specs = child_specs(ctx, p)
-    with session_scope() as db:
-        done = db.scalar(select(func.count()).select_from(Job).where(Job.parent_id == ctx.job_id)) or 0
-    if done:
-        ctx.log(f"{done} of {len(specs)} child jobs were submitted by an earlier attempt")
-    for kind, params in specs[done:]:
+    made = 0
+    for i, (kind, params) in enumerate(specs):
         ctx.check_cancel()
-        ctx.submit_child(kind, params)
-    ctx.log(f"submitted {len(specs) - done} child jobs")
+        if ctx.submit_child(kind, params, key=cell_key(i, kind, params)) is not None:
+            made += 1
+    if made < len(specs):
+        ctx.log(f"{len(specs) - made} of {len(specs)} child jobs were submitted by an earlier attempt")
+    ctx.log(f"submitted {made} child jobs")
 
 
 def run(ctx: JobContext, p) -> dict:
