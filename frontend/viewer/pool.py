@@ -115,10 +115,9 @@ def load_motion(trial_id: int) -> tuple[Motion, str]:
         leg = result.get("leg") or (trial.meta or {}).get("leg") or {}
         hip_entry = None
         if trial.prosthesis is not None:
-            p = trial.prosthesis
-            hip_entry = {"slug": p.slug, "name": p.name, "component": p.component, "weight_g": p.weight_g,
-                         "motion_range_deg": p.motion_range_deg, "drive": p.drive, "mechanism": p.mechanism,
-                         "max_support_kg": p.max_support_kg, "sim": dict(p.sim or {})}
+            from backend.services.prostheses import prosthesis_entry
+
+            hip_entry = prosthesis_entry(trial.prosthesis)
     column, length = _leg_sizes(recording, leg)
     knee_free = "knee_flexion_l" in (recording.streams["joint_angles"].channels
                                      if "joint_angles" in recording.streams else [])

@@ -14,19 +14,12 @@ from sqlalchemy.orm import selectinload
 
 from backend.db.models import Prosthesis, Subject, Trial
 from backend.db.session import session_scope
+from backend.services.prostheses import prosthesis_entry
 from backend.services.streams import load_recording
 from backend.services.trials import draft_trial
 from workers.runner import JobCancelled, JobContext, JobFailed
 
 NEEDED = ("pelvis_position",)
-
-
-def prosthesis_entry(p: Prosthesis) -> dict[str, Any]:
-    """A prosthesis row as the core's catalogue dict (with any lab-edited `sim` values)."""
-    return {"slug": p.slug, "name": p.name, "component": p.component, "weight_g": p.weight_g,
-            "motion_range_deg": p.motion_range_deg, "drive": p.drive, "mechanism": p.mechanism,
-            "max_support_kg": p.max_support_kg, "manufacturer": p.manufacturer, "source": p.source,
-            "sim": dict(p.sim or {})}
 
 
 def pick_capture(db, subject: Subject, speed_mps: float, trial_id: int | None) -> Trial:
