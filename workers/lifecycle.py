@@ -11,10 +11,8 @@ import threading
 import time
 
 from celery.signals import task_received, worker_init, worker_ready, worker_shutdown
-from sqlalchemy import select, update
 
-from backend.db.models import Job, WorkerNode, utcnow
-from backend.db.session import session_scope
+from backend.services import job_engine
 from backend.settings import get_settings
 
 log = logging.getLogger("gse.worker")
@@ -36,8 +34,7 @@ class NodeHeartbeat(threading.Thread):
     def run(self) -> None:
         while not self.stopped.wait(self.interval_s):
             try:
-                with session_scope() as db:
-                    db.execute(update(WorkerNode).where(WorkerNode.name == self.node).values(last_seen_at=utcnow()))
+                job_engine.node_seen(self.node)
             except Exception:
                 log.warning("node heartbeat failed", exc_info=True)
 
@@ -56,15 +53,7 @@ def _on_ready(sender=None, **_kw) -> None:
     name = node_name()
     queues = ",".join(sorted(q.name for q in sender.app.amqp.queues.consume_from.values())) if sender else ""
     concurrency = getattr(getattr(sender, "pool", None), "limit", None) or getattr(sender, "concurrency", 1) or 1
-    with session_scope() as db:
-        node = db.get(WorkerNode, name)
-        if node is None:
-            node = WorkerNode(name=name)
-            db.add(node)
-        node.hostname, node.pid, node.queues = socket.gethostname(), os.getpid(), queues
-        node.concurrency = int(concurrency)
-        node.started_at = node.last_seen_at = utcnow()
-        node.stopped_at = None
+    job_engine.register_node(name, socket.gethostname(), os.getpid(), queues, int(concurrency))
     beat = NodeHeartbeat(name, s.job_heartbeat_s)
     beat.start()
     reaper = ReaperThread()
@@ -82,8 +71,7 @@ def _on_shutdown(**_kw) -> None:
     name = _state.get("name")
     if name:
         try:
-            with session_scope() as db:
-                db.execute(update(WorkerNode).where(WorkerNode.name == name).values(stopped_at=utcnow()))
+            job_engine.node_stopped(name)
         except Exception:
             log.warning("could not mark worker %s stopped", name, exc_info=True)
 
@@ -109,11 +97,7 @@ class ReservationRecorder(threading.Thread):
             if wait > 0:
                 time.sleep(wait)
             try:
-                waiting = (Job.id == job_id, Job.attempt_token == token, Job.status == "queued")
-                with session_scope() as db:
-                    if db.scalar(select(Job.id).where(*waiting)) is None:
-                        continue
-                    db.execute(update(Job).where(*waiting).values(reserved_by=_state.get("name") or node_name()))
+                job_engine.record_reservation(job_id, token, _state.get("name") or node_name())
             except Exception:
                 log.warning("could not record the reservation of job %s", job_id, exc_info=True)
 

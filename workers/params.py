@@ -18,9 +18,9 @@ def _problem(field: str, msg: str):
 
 
 def _check_trial(db: Any, trial_id: int, field: str = "trial") -> None:
-    from backend.db.models import Trial
+    from backend.services import job_data
 
-    if db.get(Trial, trial_id) is None:
+    if job_data.trial(db, trial_id) is None:
         raise _problem(field, f"trial {trial_id} does not exist")
 
 
@@ -242,15 +242,13 @@ SOCKET_COMPONENTS = ("knee", "knee-ankle", "foot")
 
 def _check_subject_prosthesis(db: Any, subject: str, prostheses: list[str], field: str,
                               components: tuple = ("hip",)) -> None:
-    from sqlalchemy import select
+    from backend.services import job_data
 
-    from backend.db.models import Prosthesis, Subject
-
-    s = db.scalar(select(Subject).where(Subject.code == subject))
+    s = job_data.subject_by_code(db, subject)
     if s is None:
         raise _problem("subject", f"unknown subject {subject!r}")
     for slug in prostheses:
-        p = db.scalar(select(Prosthesis).where(Prosthesis.slug == slug))
+        p = job_data.prosthesis_by_slug(db, slug)
         if p is None:
             raise _problem(field, f"unknown prosthesis {slug!r}")
         if p.component not in components:
@@ -269,22 +267,20 @@ def _check_simulate(db: Any, p: SimulateParams) -> None:
         missing = "model_impedance" if p.model_impedance is None else "model_equilibrium"
         raise _problem(missing, "model_equilibrium and model_impedance go together: give both or neither")
     if p.model_equilibrium is not None:
-        from sqlalchemy import select
+        from backend.services import job_data
 
-        from backend.db.models import Prosthesis
-
-        comp = db.scalar(select(Prosthesis.component).where(Prosthesis.slug == p.prosthesis))
+        comp = job_data.prosthesis_component(db, p.prosthesis)
         if comp != "knee-ankle":
             raise _problem("model_equilibrium", f"models drive the OSL knee–ankle only; {p.prosthesis} is a {comp}")
         _check_model(db, p.model_equilibrium, "model_equilibrium", "equilibrium")
         _check_model(db, p.model_impedance, "model_impedance", "impedance")
     if p.trial is not None:
-        from backend.db.models import Subject, Trial
+        from backend.services import job_data
 
-        t = db.get(Trial, p.trial)
+        t = job_data.trial(db, p.trial, subject=True)
         if t is None:
             raise _problem("trial", f"trial {p.trial} does not exist")
-        if t.source != "capture" or db.get(Subject, t.subject_id).code != p.subject:
+        if t.source != "capture" or t.subject is None or t.subject.code != p.subject:
             raise _problem("trial", f"trial {p.trial} is not a capture of subject {p.subject}")
     captures = _replayed_captures(db, p.subject, [(p.speed_mps, p.trial)])
     if not p.allow_unsuitable:
@@ -296,18 +292,15 @@ def _check_simulate(db: Any, p: SimulateParams) -> None:
 def _replayed_captures(db: Any, subject_code: str, picks: list[tuple[float, int | None]]) -> list[tuple]:
     """(speed, trial id asked for, the capture a run at that speed replays), looked up once for the
     checks below; a speed without a capture to replay is left out (the job fails with that message)."""
-    from sqlalchemy import select
+    from backend.services import job_data
+    from backend.services.errors import Invalid
 
-    from backend.db.models import Subject
-    from workers.kinds.simulate import pick_capture
-    from workers.runner import JobFailed
-
-    subject = db.scalar(select(Subject).where(Subject.code == subject_code))
+    subject = job_data.subject_by_code(db, subject_code)
     out = []
     for speed, trial_id in picks:
         try:
-            out.append((speed, trial_id, pick_capture(db, subject, speed, trial_id)))
-        except JobFailed:
+            out.append((speed, trial_id, job_data.pick_capture(db, subject, speed, trial_id)))
+        except Invalid:
             continue
     return out
 
@@ -333,11 +326,9 @@ def _check_duration(duration_s: float, captures: list[tuple]) -> None:
 def _check_socket_capture(db: Any, slug: str, captures: list[tuple]) -> None:
     """A knee or foot prosthesis replays the residual thigh (or shank) from the capture's hip (and knee)
     angle on the prosthetic side: a capture whose analysis found none is refused before queueing."""
-    from sqlalchemy import select
+    from backend.services import job_data
 
-    from backend.db.models import Prosthesis
-
-    comp = db.scalar(select(Prosthesis.component).where(Prosthesis.slug == slug))
+    comp = job_data.prosthesis_component(db, slug)
     if comp not in SOCKET_COMPONENTS:
         return
     need = ["hip_flexion"] + (["knee_flexion"] if comp == "foot" else [])
@@ -449,15 +440,12 @@ class StudyParams(Params):
 
 
 def _check_study(db: Any, p: StudyParams) -> None:
-    from sqlalchemy import select
-
-    from backend.db.models import Prosthesis
+    from backend.services import job_data
     from backend.services.references import check_reference_id
 
     _check_subject_prosthesis(db, p.subject, p.prostheses, "prostheses", ("hip",) + SOCKET_COMPONENTS)
     if p.ablation or p.sensitivity is not None:
-        legs = [s for s in p.prostheses
-                if db.scalar(select(Prosthesis.component).where(Prosthesis.slug == s)) != "hip"] \
+        legs = [s for s in p.prostheses if job_data.prosthesis_component(db, s) != "hip"] \
             + (["osl-knee-ankle (osl_models)"] if p.osl_models else [])
         if legs:
             what = "ablation" if p.ablation else "sensitivity"
@@ -500,14 +488,12 @@ class TrainParams(Params):
 
 
 def _check_benchmark(db: Any, p: TrainParams) -> None:
-    from sqlalchemy import select
-
-    from backend.db.models import Benchmark
+    from backend.services import job_data
 
     if p.benchmark is not None:
-        if db.get(Benchmark, p.benchmark) is None:
+        if job_data.benchmark(db, p.benchmark) is None:
             raise _problem("benchmark", f"benchmark {p.benchmark} does not exist")
-    elif db.scalar(select(Benchmark.id).limit(1)) is None:
+    elif not job_data.any_benchmark(db):
         raise _problem("benchmark", "no benchmark has been imported yet (gse import camargo PATH)")
     if p.subjects and p.holdout_subjects and set(p.subjects) & set(p.holdout_subjects):
         raise _problem("holdout_subjects", "a subject cannot be both trained on and held out")
@@ -518,9 +504,9 @@ register(JobKind("train", "long", TrainParams, "workers.kinds.osl:train", min_ro
 
 
 def _check_model(db: Any, model_id: int, field: str, kind: str | None = None) -> None:
-    from backend.db.models import TrainedModel
+    from backend.services import job_data
 
-    m = db.get(TrainedModel, model_id)
+    m = job_data.model(db, model_id)
     if m is None:
         raise _problem(field, f"model {model_id} does not exist")
     if kind is not None and m.kind != kind:
@@ -573,9 +559,9 @@ def _check_bypass(db: Any, p: BypassParams) -> None:
     _check_model(db, p.model_equilibrium, "model_equilibrium", "equilibrium")
     _check_model(db, p.model_impedance, "model_impedance", "impedance")
     if p.trial is not None:
-        from backend.db.models import Trial
+        from backend.services import job_data
 
-        t = db.get(Trial, p.trial)
+        t = job_data.trial(db, p.trial)
         if t is None or t.source != "benchmark":
             raise _problem("trial", f"trial {p.trial} is not a benchmark trial")
 

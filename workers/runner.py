@@ -1,5 +1,6 @@
 """The one job runner: claims a job row, runs its kind's function, writes status, progress,
-log and result back to the row.
+log and result back to the row (through ``backend.services.job_engine``, which holds every
+statement on the job rows).
 
 Every write after the claim is conditional on the attempt token, so a stale attempt (one the
 reaper already gave up on and re-queued) can never overwrite a newer attempt's state.
@@ -13,14 +14,12 @@ import os
 import threading
 import time
 import traceback
-import uuid
 from typing import Any
 
-from sqlalchemy import case, func, select, update
 from sqlalchemy.exc import DBAPIError, IntegrityError, OperationalError
 
-from backend.db.models import TERMINAL, Job, JobLog, utcnow
-from backend.db.session import session_scope
+from backend.services import job_engine
+from backend.services.job_engine import utcnow
 from backend.services.errors import DomainError, scrub_paths
 from backend.settings import get_settings
 from backend.storage import get_store
@@ -80,9 +79,7 @@ def send(job_id: int, token: str, queue: str, countdown: float | None = None) ->
 
 def enqueue(job_id: int) -> str:
     """Send a queued job (created with its first attempt token) to its queue."""
-    with session_scope() as db:
-        job = db.get(Job, job_id)
-        token, queue = job.attempt_token, job.queue
+    token, queue = job_engine.queued_message(job_id)
     send(job_id, token, queue)
     return token
 
@@ -105,10 +102,7 @@ class JobContext:
 
     # Writes guarded by the attempt token
     def _guarded(self, **values: Any) -> bool:
-        with session_scope() as db:
-            res = db.execute(update(Job).where(Job.id == self.job_id, Job.attempt_token == self.token)
-                             .values(**values))
-            return res.rowcount == 1
+        return job_engine.guarded_update(self.job_id, self.token, **values)
 
     def progress(self, fraction: float, message: str = "") -> None:
         now = time.monotonic()
@@ -120,13 +114,7 @@ class JobContext:
             raise JobCancelled("superseded by a newer attempt")
 
     def log(self, line: str) -> None:
-        with session_scope() as db:
-            job = db.execute(select(Job).where(Job.id == self.job_id).with_for_update()).scalar_one()
-            if job.attempt_token != self.token:
-                return
-            for part in str(line).splitlines() or [""]:
-                job.log_lines += 1
-                db.add(JobLog(job_id=self.job_id, seq=job.log_lines, line=part[:4000]))
+        job_engine.append_log(self.job_id, self.token, str(line).splitlines() or [""])
 
     def should_stop(self) -> bool:
         """True once the job was cancelled or superseded; polled by long runners between steps."""
@@ -136,10 +124,7 @@ class JobContext:
         if now - self._last_stop_check < 0.5:
             return False
         self._last_stop_check = now
-        with session_scope() as db:
-            row = db.execute(select(Job.cancel_requested, Job.attempt_token, Job.status)
-                             .where(Job.id == self.job_id)).one()
-        self._stop = bool(row.cancel_requested) or row.attempt_token != self.token or row.status != "running"
+        self._stop = job_engine.asked_to_stop(self.job_id, self.token)
         return self._stop
 
     def check_cancel(self) -> None:
@@ -175,89 +160,68 @@ class JobContext:
         at most once per parent: when an earlier or a concurrent attempt of this parent already made
         that cell, nothing is created or sent and None is returned. Only the attempt that holds the
         job may submit."""
-        from backend.services.jobs import create_job
-
         try:
-            with session_scope() as db:
-                held = db.scalar(select(Job.id).where(Job.id == self.job_id, Job.attempt_token == self.token,
-                                                      Job.cancel_requested.is_(False)))
-                if held is None:
-                    raise JobCancelled("superseded or cancelled while submitting children")
-                if key is not None and db.scalar(select(Job.id).where(Job.parent_id == self.job_id,
-                                                                       Job.child_key == key)) is not None:
-                    return None
-                child = create_job(db, kind, params, user_id=self.user_id, parent_id=self.job_id, child_key=key)
-                child_id, token, queue = child.id, child.attempt_token, child.queue
+            made = job_engine.create_child(self.job_id, self.token, kind, params, self.user_id, key)
+        except job_engine.AttemptLost:
+            raise JobCancelled("superseded or cancelled while submitting children") from None
         except IntegrityError:
             if key is None:
                 raise
             return None  # a concurrent attempt made this cell between the look and the insert
+        if made is None:
+            return None
+        child_id, token, queue = made
         send(child_id, token, queue)  # the row as committed: no second session to read it back
         return child_id
 
     def wait_for_children(self) -> None:
         """Release the worker until every child has ended; the job is re-queued in phase "collect"."""
-        with session_scope() as db:
-            res = db.execute(update(Job).where(Job.id == self.job_id, Job.attempt_token == self.token,
-                                               Job.cancel_requested.is_(False))
-                             .values(phase="waiting", progress_message="waiting for child jobs"))
-        if res.rowcount != 1:
+        if not job_engine.mark_waiting(self.job_id, self.token):
             raise JobCancelled("cancelled while submitting children")
         resume_parent_if_done(self.job_id)  # children that already ended would never resume it
         raise Suspend()
 
 
-# --- heartbeat ---------------------------------------------------------------------------------
+# --- the watch on a running attempt ---------------------------------------------------------------
 
-class Heartbeat(threading.Thread):
-    def __init__(self, job_id: int, token: str, interval_s: float):
-        super().__init__(daemon=True, name=f"heartbeat-{job_id}")
-        self.job_id, self.token, self.interval_s = job_id, token, interval_s
-        self.stopped = threading.Event()
+class JobWatch(threading.Thread):
+    """One thread beside a running attempt: it writes the attempt's heartbeat every ``beat_s`` (the
+    reaper takes a job without one for lost), and every ``poll_s`` looks whether the job was
+    cancelled or superseded. Every kind honours cancel within 2 s: a kind that checks
+    ``ctx.check_cancel()`` stops by itself (it polls every 0.5 s); one that does not is interrupted
+    ``grace_s`` after the request by ``JobCancelled`` raised in the job's thread (between two Python
+    bytecodes, so also inside numpy/torch loops, though not inside one long C call)."""
 
-    def run(self) -> None:
-        while not self.stopped.wait(self.interval_s):
-            try:
-                with session_scope() as db:
-                    db.execute(update(Job).where(Job.id == self.job_id, Job.attempt_token == self.token,
-                                                 Job.status == "running").values(heartbeat_at=utcnow()))
-            except Exception:  # a missed beat is tolerated; the reaper allows several
-                log.warning("heartbeat for job %s failed", self.job_id, exc_info=True)
-
-    def stop(self) -> None:
-        self.stopped.set()
-
-
-class CancelWatch(threading.Thread):
-    """Every kind honours cancel within 2 s: a kind that checks ``ctx.check_cancel()`` stops by
-    itself (it polls every 0.5 s); one that does not is interrupted ``grace_s`` after the request
-    by ``JobCancelled`` raised in the job's thread (between two Python bytecodes, so also inside
-    numpy/torch loops, though not inside one long C call)."""
-
-    def __init__(self, job_id: int, token: str, grace_s: float = 1.0, poll_s: float = 0.25):
-        super().__init__(daemon=True, name=f"cancel-watch-{job_id}")
+    def __init__(self, job_id: int, token: str, beat_s: float | None = None, grace_s: float = 1.0,
+                 poll_s: float = 0.25):
+        super().__init__(daemon=True, name=f"job-watch-{job_id}")
         self.job_id, self.token, self.grace_s, self.poll_s = job_id, token, grace_s, poll_s
+        self.beat_s = get_settings().job_heartbeat_s if beat_s is None else beat_s
         self.target = threading.get_ident()
         self.stopped = threading.Event()
         self.lock = threading.Lock()
         self.armed = True
         self.fired = False
 
-    def _asked_to_stop(self) -> bool:
-        with session_scope() as db:
-            row = db.execute(select(Job.cancel_requested, Job.attempt_token, Job.status)
-                             .where(Job.id == self.job_id)).one_or_none()
-        return row is None or bool(row.cancel_requested) or row.attempt_token != self.token or row.status != "running"
-
     def run(self) -> None:
         asked_at = None
+        next_beat = time.monotonic() + self.beat_s
         while not self.stopped.wait(self.poll_s):
+            now = time.monotonic()
+            if now >= next_beat:
+                next_beat = now + self.beat_s
+                try:
+                    job_engine.beat(self.job_id, self.token)
+                except Exception:  # a missed beat is tolerated; the reaper allows several
+                    log.warning("heartbeat for job %s failed", self.job_id, exc_info=True)
+            with self.lock:
+                if not self.armed:
+                    continue  # the kind has returned: only the heartbeat goes on until the attempt ends
             try:
-                if not self._asked_to_stop():
+                if not job_engine.asked_to_stop(self.job_id, self.token):
                     continue
             except Exception:  # the database is busy: look again at the next poll
                 continue
-            now = time.monotonic()
             asked_at = asked_at if asked_at is not None else now
             if now - asked_at < self.grace_s:
                 continue
@@ -271,76 +235,43 @@ class CancelWatch(threading.Thread):
             asked_at = now  # again after another grace period if the first did not land
 
     def disarm(self) -> None:
-        """The runner returned or raised: interrupt nothing from now on (a pending interruption
-        is withdrawn)."""
+        """The kind returned or raised: interrupt nothing from now on (a pending interruption is
+        withdrawn); the heartbeat goes on until ``stop``."""
         with self.lock:
             self.armed = False
             if self.fired:
                 import ctypes
 
                 ctypes.pythonapi.PyThreadState_SetAsyncExc(ctypes.c_ulong(self.target), None)
+
+    def stop(self) -> None:
+        self.disarm()
         self.stopped.set()
 
 
 # --- the task ----------------------------------------------------------------------------------
 
-def _claim(job_id: int, token: str) -> Job | None:
-    with session_scope() as db:
-        res = db.execute(
-            update(Job)
-            .where(Job.id == job_id, Job.attempt_token == token, Job.status.in_(("queued", "running")),
-                   Job.cancel_requested.is_(False))
-            .where((Job.status == "queued") | (Job.phase == "collect"))
-            .values(status="running", started_at=func.coalesce(Job.started_at, utcnow()), heartbeat_at=utcnow(),
-                    attempts=Job.attempts + case((Job.phase == "collect", 0), else_=1), worker=worker_name(), error_reason=None, error_detail=None,
-                    reserved_by=None, not_before=None)
-        )
-        if res.rowcount != 1:
-            return None
-        job = db.get(Job, job_id)
-        db.expunge(job)
-        return job
-
-
-class _Lost(Exception):
-    """The guarded status write found another attempt's token: roll the transaction back."""
+def _claim(job_id: int, token: str):
+    return job_engine.claim(job_id, token, worker_name())
 
 
 def _finish(ctx: JobContext, status: str, **values: Any) -> bool:
     """End this attempt with ``status`` if it still holds the job. A success writes the rows the kind
     gave to ``ctx.on_success`` in the same transaction: both land, or neither does."""
     values.setdefault("finished_at", utcnow())
-    writers = ctx._on_success if status == "succeeded" else []
+    hooks = ctx._on_success if status == "succeeded" else []
     ctx._on_success = []
-    messages: list[str] = []
-    afters: list[Any] = []
-    try:
-        with session_scope() as db:
-            stmt = update(Job).where(Job.id == ctx.job_id, Job.attempt_token == ctx.token)
-            if status == "succeeded":  # a job that was asked to stop never ends succeeded
-                stmt = stmt.where(Job.cancel_requested.is_(False))
-            if db.execute(stmt.values(status=status, phase="", **values)).rowcount != 1:
-                raise _Lost()
-            if writers:
-                result = dict(values.get("result") or {})
-                for write, message, after in writers:
-                    result = {**(write(db) or {}), **result}
-                    if message:
-                        messages.append(message)
-                    if after is not None:
-                        afters.append(after)
-                db.execute(update(Job).where(Job.id == ctx.job_id).values(result=result))
-                values["result"] = result
-            parent_id = db.scalar(select(Job.parent_id).where(Job.id == ctx.job_id))
-    except _Lost:
+    ok, parent_id, result = job_engine.finish(ctx.job_id, ctx.token, status, values, [w for w, _m, _a in hooks])
+    if not ok:
         return False
-    for message in messages:
-        ctx.log(message.format(**values["result"]))
-    for after in afters:
-        try:
-            after(values["result"])
-        except Exception:  # the job has succeeded; what follows it is not part of its outcome
-            log.warning("job %s: a follow-up after its success failed", ctx.job_id, exc_info=True)
+    for _write, message, after in hooks:
+        if message:
+            ctx.log(message.format(**(result or {})))
+        if after is not None:
+            try:
+                after(result or {})
+            except Exception:  # the job has succeeded; what follows it is not part of its outcome
+                log.warning("job %s: a follow-up after its success failed", ctx.job_id, exc_info=True)
     if parent_id is not None:
         if status == "failed":
             cancel_siblings(parent_id, ctx.job_id)
@@ -348,32 +279,9 @@ def _finish(ctx: JobContext, status: str, **values: Any) -> bool:
     return True
 
 
-def cancel_siblings(parent_id: int, failed_id: int) -> None:
-    """A child failed: its parent will fail, so stop the other children now."""
-    with session_scope() as db:
-        now = utcnow()
-        db.execute(update(Job).where(Job.parent_id == parent_id, Job.id != failed_id, Job.status == "queued")
-                   .values(status="cancelled", cancel_requested=True, finished_at=now,
-                           progress_message=f"cancelled: sibling job {failed_id} failed"))
-        db.execute(update(Job).where(Job.parent_id == parent_id, Job.id != failed_id, Job.status == "running")
-                   .values(cancel_requested=True))
-
-
-def cancel_children(parent_id: int) -> None:
-    with session_scope() as db:
-        db.execute(update(Job).where(Job.parent_id == parent_id, Job.status == "queued")
-                   .values(status="cancelled", cancel_requested=True, finished_at=utcnow(),
-                           progress_message="cancelled with its parent"))
-        db.execute(update(Job).where(Job.parent_id == parent_id, Job.status == "running")
-                   .values(cancel_requested=True))
-
-
-def children_states(job_id: int) -> list[dict[str, Any]]:
-    """The ended children of a parent, in submission order (for its collect phase)."""
-    with session_scope() as db:
-        rows = db.execute(select(Job.id, Job.kind, Job.status, Job.params, Job.result, Job.error_reason)
-                          .where(Job.parent_id == job_id).order_by(Job.id)).all()
-    return [dict(r._mapping) for r in rows]
+cancel_siblings = job_engine.cancel_siblings  # a child failed: its parent will fail, so stop the others
+cancel_children = job_engine.cancel_children
+children_states = job_engine.children_states  # the children of a parent, in submission order
 
 
 def succeeded_children(job_id: int, name=lambda k: f"child job {k['id']}") -> list[dict[str, Any]]:
@@ -389,23 +297,7 @@ def succeeded_children(job_id: int, name=lambda k: f"child job {k['id']}") -> li
 
 def resume_parent_if_done(parent_id: int) -> None:
     """When the last child of a waiting parent ends, re-queue the parent to collect results."""
-    token = uuid.uuid4().hex
-    with session_scope() as db:
-        total = db.scalar(select(func.count()).select_from(Job).where(Job.parent_id == parent_id)) or 0
-        open_children = db.scalar(select(func.count()).select_from(Job).where(
-            Job.parent_id == parent_id, Job.status.not_in(TERMINAL)))
-        if total:
-            done = total - open_children
-            db.execute(update(Job).where(Job.id == parent_id, Job.phase == "waiting").values(
-                progress_fraction=0.95 * done / total, progress_message=f"{done} of {total} child jobs ended"))
-        if open_children:
-            return
-        res = db.execute(update(Job).where(Job.id == parent_id, Job.phase == "waiting")
-                         .values(phase="collect", attempt_token=token, enqueued_at=utcnow()))
-        if res.rowcount != 1:
-            return
-        queue = db.scalar(select(Job.queue).where(Job.id == parent_id))
-    send(parent_id, token, queue)
+    job_engine.resume_parent_if_done(parent_id, send)
 
 
 def execute(job_id: int, token: str) -> str:
@@ -416,9 +308,7 @@ def execute(job_id: int, token: str) -> str:
         return "skipped"
     kind = get_kind(job.kind)
     ctx = JobContext(job_id, token, job.kind, job.submitted_by, phase=job.phase)
-    beat = Heartbeat(job_id, token, get_settings().job_heartbeat_s)
-    beat.start()
-    watch = CancelWatch(job_id, token)
+    watch = JobWatch(job_id, token)
     watch.start()
     started = time.monotonic()
     try:
@@ -486,31 +376,24 @@ def execute(job_id: int, token: str) -> str:
         _fail(ctx, f"internal error: {type(exc).__name__}: {exc}", traceback.format_exc())
         return "failed"
     finally:
-        watch.disarm()
-        beat.stop()
+        watch.stop()
 
 
-def _cancel_requested(job_id: int, token: str) -> bool:
-    with session_scope() as db:
-        return bool(db.scalar(select(Job.cancel_requested).where(Job.id == job_id, Job.attempt_token == token)))
+_cancel_requested = job_engine.cancel_requested
 
 
-def _retry_later(ctx: JobContext, job: Job, exc: Exception) -> str:
+def _retry_later(ctx: JobContext, job, exc: Exception) -> str:
     """A transient error: queue the job again after a back-off, within its attempt limit."""
     reason = f"transient error: {getattr(exc, 'orig', exc)}"
     if job.attempts >= job.max_attempts:
         _fail(ctx, f"{reason} (on each of {job.attempts} attempts; giving up)", traceback.format_exc(limit=8))
         return "failed"
     delay = backoff_s(job.attempts)
-    token = uuid.uuid4().hex
     for _ in range(5):  # the database itself may be what is failing: wait for it a little
         try:
-            with session_scope() as db:
-                res = db.execute(update(Job).where(Job.id == ctx.job_id, Job.attempt_token == ctx.token).values(
-                    status="queued", attempt_token=token, enqueued_at=utcnow(), heartbeat_at=None, phase=job.phase,
-                    not_before=utcnow() + dt.timedelta(seconds=delay),
-                    progress_message=f"retrying in {delay:.0f} s after a {reason}"))
-            if res.rowcount != 1:
+            token = job_engine.requeue_after(ctx.job_id, ctx.token, job.phase, delay,
+                                             f"retrying in {delay:.0f} s after a {reason}")
+            if token is None:
                 return "superseded"
             break
         except TRANSIENT:

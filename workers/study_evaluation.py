@@ -5,10 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy.orm import selectinload
-
-from backend.db.models import Trial
-from backend.db.session import session_scope
+from backend.services import job_data
 from backend.services.streams import load_recording
 
 STREAMS = ["joint_angles", "joint_velocities", "grf_left", "grf_right"]
@@ -24,16 +21,16 @@ def evaluate_study(ctx, results: list[dict[str, Any]]) -> dict[str, Any]:
         stride = res.get("per_stride") or {}
         window = res.get("evaluation_window_s")
         if res.get("trial_id") and stride.get("start_s") and window:
-            with session_scope() as db:
-                trial = db.get(Trial, res["trial_id"], options=[selectinload(Trial.streams)])
-                if trial is not None:
-                    names = [s.name for s in trial.streams if s.name in STREAMS]
-                    side = (trial.meta or {}).get("prosthetic_side") or "left"
-                    rec = load_recording(ctx.store, trial, names=names)
-                    try:
-                        c = stride_curves(rec, stride["start_s"], window[1], side=side)
-                    except (GSEError, ValueError, KeyError, IndexError) as exc:
-                        ctx.log(f"no stride curves for trial {res['trial_id']}: {exc}")
+            with job_data.session() as db:
+                trial = job_data.trial(db, res["trial_id"], streams=True)
+            if trial is not None:
+                names = [s.name for s in trial.streams if s.name in STREAMS]
+                side = (trial.meta or {}).get("prosthetic_side") or "left"
+                rec = load_recording(ctx.store, trial, names=names)
+                try:
+                    c = stride_curves(rec, stride["start_s"], window[1], side=side)
+                except (GSEError, ValueError, KeyError, IndexError) as exc:
+                    ctx.log(f"no stride curves for trial {res['trial_id']}: {exc}")
         curves.append(c)
     stance = next(((r.get("reference") or {}).get("stance_percent") for r in results
                    if (r.get("reference") or {}).get("stance_percent")), None)

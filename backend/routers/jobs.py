@@ -150,7 +150,7 @@ async def job_events(job_id: IdPath, request: Request, _u: Viewer,
             if state != last:
                 last = state
                 yield f"event: progress\ndata: {json.dumps(jsonable_encoder(doc))}\n\n"
-            if doc["status"] in TERMINAL:
+            if doc["status"] in job_service.TERMINAL:
                 yield f"event: end\ndata: {json.dumps({'status': doc['status']})}\n\n"
                 return
             await asyncio.sleep(interval_s)

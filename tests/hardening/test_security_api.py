@@ -405,7 +405,7 @@ def test_a_kind_that_never_checks_for_cancel_is_stopped_within_2_s(lab_any):
     import time
 
     from backend.db.models import utcnow
-    from workers.runner import CancelWatch, JobCancelled
+    from workers.runner import JobCancelled, JobWatch
 
     with session_scope() as db:
         job = Job(kind="noop", queue="short", params={}, status="running", attempt_token="w" * 32,
@@ -413,7 +413,7 @@ def test_a_kind_that_never_checks_for_cancel_is_stopped_within_2_s(lab_any):
         db.add(job)
         db.flush()
         job_id = job.id
-    watch = CancelWatch(job_id, "w" * 32)
+    watch = JobWatch(job_id, "w" * 32)
     watch.start()
     _cancel_later(job_id, 0.3)
     t0 = time.monotonic()
@@ -425,6 +425,7 @@ def test_a_kind_that_never_checks_for_cancel_is_stopped_within_2_s(lab_any):
             watch.disarm()
     assert time.monotonic() - t0 < 0.3 + 2.0
     time.sleep(0.6)  # disarmed: nothing more is raised here
+    watch.stop()
 
 
 def test_a_job_asked_to_stop_never_ends_succeeded(lab_any):

@@ -24,9 +24,7 @@ DATABASE_DEBT: set[str] = {
     "backend/routers/jobs.py", "backend/routers/models.py", "backend/routers/subjects.py", "backend/routers/system.py",
     "backend/routers/trials.py", "frontend/cache.py", "frontend/data.py", "frontend/manage.py",
     "frontend/models_view.py", "frontend/pages.py", "frontend/panels.py", "frontend/session.py",
-    "frontend/viewer/pool.py", "frontend/viewer/proxy.py", "workers/kinds/analyze.py", "workers/kinds/importer.py",
-    "workers/kinds/osl.py", "workers/kinds/simulate.py", "workers/kinds/study.py", "workers/lifecycle.py",
-    "workers/params.py", "workers/reaper.py", "workers/runner.py", "workers/study_evaluation.py",
+    "frontend/viewer/pool.py", "frontend/viewer/proxy.py",
 }
 # catching the database's errors (the API edge maps "busy" to 503) and closing a forked worker's
 # connections are not talking to it

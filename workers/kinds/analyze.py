@@ -8,11 +8,7 @@ from __future__ import annotations
 
 import json
 
-from sqlalchemy import update
-from sqlalchemy.orm import selectinload
-
-from backend.db.models import Trial
-from backend.db.session import session_scope
+from backend.services import job_data
 from backend.services.streams import load_recording
 from workers.runner import JobContext, JobFailed
 
@@ -21,15 +17,15 @@ def run(ctx: JobContext, p) -> dict:
     from backend.services.references import reference_for
     from gse.gait import analyze, compare_with_reference, implied_body_mass, plausibility_flags
 
-    with session_scope() as db:
-        trial = db.get(Trial, p.trial, options=[selectinload(Trial.streams), selectinload(Trial.subject)])
+    with job_data.session() as db:
+        trial = job_data.trial(db, p.trial, streams=True, subject=True)
         if trial is None:
             raise JobFailed(f"trial {p.trial} does not exist")
         mass = trial.subject.mass_kg if trial.subject else None
         key = f"{trial.store_prefix}/cycles.json"
         reference = reference_for(db, trial, getattr(p, "reference", None))
-        ctx.progress(0.1, "reading streams")
-        recording = load_recording(ctx.store, trial)
+    ctx.progress(0.1, "reading streams")
+    recording = load_recording(ctx.store, trial)  # the session is closed: no transaction held over file reads
     ctx.check_cancel()
     ctx.progress(0.3, "detecting events and cycles")
     result = analyze(recording, subject_mass_kg=mass)
@@ -50,9 +46,7 @@ def run(ctx: JobContext, p) -> dict:
     ctx.check_cancel()
     ctx.track(key)
     ctx.store.put_bytes(key, json.dumps(bands, allow_nan=False).encode())
-    def write(db) -> None:  # only the trial's current analysis job may write its document, with its success
-        db.execute(update(Trial).where(Trial.id == p.trial, Trial.analysis_job_id == ctx.job_id).values(analysis=doc))
-
-    ctx.on_success(write)
+    # only the trial's current analysis job may write its document, and only with its success
+    ctx.on_success(lambda db: job_data.set_trial_analysis(db, p.trial, ctx.job_id, doc))
     ctx.log(f"{sum(doc['cycles'].values())} cycles; suitable: {doc['suitable']}; reference: {reference.label()}")
     return doc

@@ -13,10 +13,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import select
-
-from backend.db.models import Benchmark, Subject, Trial
-from backend.db.session import session_scope
+from backend.services import job_data
 from backend.services.trials import StagedFile, draft_trial
 from backend.settings import get_settings
 from workers.runner import JobContext, JobFailed
@@ -29,16 +26,6 @@ def _staged(path: Path, name: str) -> StagedFile:
             digest.update(chunk)
     return StagedFile(name=name, path=path, sha256=digest.hexdigest(), size=path.stat().st_size,
                       content_type="application/octet-stream")
-
-
-def _subject_for(db, code: str, mass_kg: float | None, height_m: float | None, note: str) -> Subject:
-    s = db.scalar(select(Subject).where(Subject.code == code))
-    if s is None:
-        s = Subject(code=code, group="able-bodied", amputation="none", mass_kg=mass_kg,
-                    height_cm=height_m * 100 if height_m else None, notes=note)
-        db.add(s)
-        db.flush()
-    return s
 
 
 def camargo_drafts(ctx: JobContext, root: Path, fraction: tuple[float, float]):
@@ -61,12 +48,11 @@ def camargo_drafts(ctx: JobContext, root: Path, fraction: tuple[float, float]):
 
 
 def insert_camargo(db, index, drafts, name: str, root: Path, job_id: int) -> tuple[int, list[int]]:
-    bench = Benchmark(name=name, kind="camargo", source_path=str(root),
-                      summary={"subjects": sorted(index.subjects), "trials": len(index.trials),
-                               "speeds_mps": sorted({t.speed_mps for t in index.trials}), "job_id": job_id})
-    db.add(bench)
-    db.flush()
-    subjects = {code: _subject_for(db, code, info.weight_kg, info.height_m, f"from benchmark {name}")
+    bench = job_data.add_benchmark(db, name=name, kind="camargo", source_path=str(root),
+                                   summary={"subjects": sorted(index.subjects), "trials": len(index.trials),
+                                            "speeds_mps": sorted({t.speed_mps for t in index.trials}),
+                                            "job_id": job_id})
+    subjects = {code: job_data.subject_for_benchmark(db, code, info.weight_kg, info.height_m, f"from benchmark {name}")
                 for code, info in index.subjects.items()}
     ids = []
     for t, draft in drafts:
@@ -99,9 +85,8 @@ def import_demo(ctx: JobContext, seed: int) -> dict[str, Any]:
         ctx.check_cancel()
         ctx.progress(0.1, "generating the demo benchmark")
         write_benchmark(work / "benchmark", seed=seed)
-        with session_scope() as db:
-            demo_subjects = {s.code: s for s in db.scalars(select(Subject).where(
-                Subject.code.in_({c["subject"] for c in captures})))}
+        with job_data.session() as db:
+            demo_subjects = job_data.subjects_by_codes(db, {c["subject"] for c in captures})
         missing = {c["subject"] for c in captures} - set(demo_subjects)
         if missing:
             raise JobFailed(f"demo subjects {', '.join(sorted(missing))} are missing: run `gse db seed` first")
@@ -136,9 +121,9 @@ def _queue_analyses(trial_ids: list[int], user_id: int | None) -> None:
     from workers.runner import enqueue
 
     for tid in trial_ids:
-        with session_scope() as db:
+        with job_data.session() as db:
             job = create_job(db, "analyze", {"trial": tid}, user_id=user_id)
-            db.get(Trial, tid).analysis_job_id = job.id
+            job_data.set_analysis_job(db, tid, job.id)
             job_id = job.id
         enqueue(job_id)
 

@@ -9,11 +9,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
-from sqlalchemy import select
-from sqlalchemy.orm import selectinload
-
-from backend.db.models import Benchmark, ModelArtifact, ModelSubject, Prosthesis, Subject, TrainedModel, Trial
-from backend.db.session import session_scope
+from backend.services import job_data
 from backend.services.streams import load_recording
 from backend.services.trials import draft_trial
 from workers.runner import JobCancelled, JobContext, JobFailed
@@ -21,12 +17,7 @@ from workers.runner import JobCancelled, JobContext, JobFailed
 OSL_STREAMS = ["ik", "joint_angles", "grf_right", "emg"]
 
 
-def _benchmark_trials(db, benchmark_id: int) -> list[Trial]:
-    return list(db.scalars(select(Trial).where(Trial.benchmark_id == benchmark_id, Trial.source == "benchmark")
-                           .options(selectinload(Trial.streams), selectinload(Trial.subject)).order_by(Trial.id)))
-
-
-def _recordings(ctx: JobContext, trials: list[Trial], lo: float, hi: float) -> list:
+def _recordings(ctx: JobContext, trials: list, lo: float, hi: float) -> list:
     out = []
     for i, t in enumerate(trials):
         ctx.check_cancel()
@@ -53,8 +44,8 @@ def _store_files(ctx: JobContext, folder_key: str, names: dict[str, Path]) -> li
 def _load(ctx: JobContext, model_id: int, kind: str | None = None):
     from gse.osl import load_model
 
-    with session_scope() as db:
-        m = db.get(TrainedModel, model_id, options=[selectinload(TrainedModel.artifacts)])
+    with job_data.session() as db:
+        m = job_data.model(db, model_id, artifacts=True)
         if m is None:
             raise JobFailed(f"model {model_id} does not exist")
         if kind is not None and m.kind != kind:
@@ -77,12 +68,11 @@ def _load(ctx: JobContext, model_id: int, kind: str | None = None):
 def train(ctx: JobContext, p) -> dict:
     from gse.osl import Cancelled, EquilibriumModel, ImpedanceModel
 
-    with session_scope() as db:
-        bench = db.get(Benchmark, p.benchmark) if p.benchmark else \
-            db.scalar(select(Benchmark).order_by(Benchmark.id.desc()))
+    with job_data.session() as db:
+        bench = job_data.benchmark(db, p.benchmark)
         if bench is None:
             raise JobFailed("no benchmark has been imported")
-        trials = _benchmark_trials(db, bench.id)
+        trials = job_data.benchmark_trials(db, bench.id)
         if not trials:
             raise JobFailed(f"benchmark {bench.id} has no trials")
         codes = sorted({t.subject.code for t in trials})
@@ -94,7 +84,7 @@ def train(ctx: JobContext, p) -> dict:
         keep = set(train_codes) | set(holdout)
         trials = [t for t in trials if t.subject.code in keep]
         bench_id, trial_ids = bench.id, [t.id for t in trials]
-        recordings = _recordings(ctx, trials, 0.0, 0.1)
+    recordings = _recordings(ctx, trials, 0.0, 0.1)  # after the session: no transaction held over file reads
     cls = EquilibriumModel if p.network == "equilibrium" else ImpedanceModel
     model = cls(epochs=p.epochs, batch_size=p.batch_size, learning_rate=p.learning_rate, max_windows=p.max_windows,
                 early_stopping_patience=p.early_stopping_patience, seed=p.seed)
@@ -120,7 +110,7 @@ def train(ctx: JobContext, p) -> dict:
         shutil.rmtree(folder, ignore_errors=True)
 
     def write(db) -> dict:
-        m = TrainedModel(kind=p.network, name=f"{p.network} on benchmark {bench_id}",
+        m = job_data.add_model(db, artifacts, record["lineage"]["subjects"], kind=p.network, name=f"{p.network} on benchmark {bench_id}",
                          architecture={"network": record["architecture"], "inputs": record["inputs"],
                                        "outputs": record["outputs"], "window": 50},
                          trainable_parameters=record["trainable_parameters"],
@@ -134,14 +124,6 @@ def train(ctx: JobContext, p) -> dict:
                                   "trials": trial_ids, "trial_names": record["lineage"]["trials"]},
                          hyperparameters=record["hyperparameters"], code_version=record["code_version"],
                          job_id=ctx.job_id, created_by=ctx.user_id)
-        db.add(m)
-        db.flush()
-        for a in artifacts:
-            db.add(ModelArtifact(model_id=m.id, **a))
-        for code in record["lineage"]["subjects"]:
-            sid = db.scalar(select(Subject.id).where(Subject.code == code))
-            if sid is not None:
-                db.add(ModelSubject(model_id=m.id, subject_id=sid))
         return {"model_id": m.id}
 
     ctx.on_success(write, "stored model {model_id}")
@@ -157,9 +139,9 @@ def evaluate(ctx: JobContext, p) -> dict:
     from gse.osl import evaluate as evaluate_model
 
     model, lineage = _load(ctx, p.model)
-    with session_scope() as db:
-        trials = _benchmark_trials(db, lineage["benchmark"])
-        recordings = _recordings(ctx, trials, 0.05, 0.4)
+    with job_data.session() as db:
+        trials = job_data.benchmark_trials(db, lineage["benchmark"])
+    recordings = _recordings(ctx, trials, 0.05, 0.4)
     ctx.progress(0.45, "predicting")
     result = evaluate_model(model, recordings).to_dict()
     ctx.check_cancel()
@@ -168,18 +150,9 @@ def evaluate(ctx: JobContext, p) -> dict:
     obj = ctx.store.put_bytes(key, body)
 
     def write(db) -> None:  # the model's new figures and their file, with the job's success
-        m = db.get(TrainedModel, p.model)
-        if m is None:
-            raise JobFailed(f"model {p.model} was deleted while it was evaluated")
-        m.metrics = {**(m.metrics or {}), "pearson": result["pearson"], "paper_pearson": result["paper_pearson"],
-                     "evaluation_job_id": ctx.job_id}
-        old = db.scalar(select(ModelArtifact).where(ModelArtifact.model_id == p.model,
-                                                    ModelArtifact.name == "evaluation.json"))
-        if old is not None:
-            replaced.append(old.key)
-            db.delete(old)
-            db.flush()
-        db.add(ModelArtifact(model_id=p.model, name="evaluation.json", sha256=obj.sha256, size=obj.size, key=key))
+        replaced.extend(job_data.replace_evaluation(
+            db, p.model, ctx.job_id, {"pearson": result["pearson"], "paper_pearson": result["paper_pearson"]},
+            {"sha256": obj.sha256, "size": obj.size, "key": key}))
 
     replaced: list[str] = []
     ctx.on_success(write, after=lambda _r: [ctx.store.delete(k) for k in replaced if k != key])
@@ -195,18 +168,18 @@ def bypass(ctx: JobContext, p) -> dict:
 
     eq, eq_lineage = _load(ctx, p.model_equilibrium, "equilibrium")
     imp, _ = _load(ctx, p.model_impedance, "impedance")
-    with session_scope() as db:
+    with job_data.session() as db:
         if p.trial is not None:
-            trial = db.get(Trial, p.trial, options=[selectinload(Trial.streams), selectinload(Trial.subject)])
+            trial = job_data.trial(db, p.trial, streams=True, subject=True)
         else:
-            trials = _benchmark_trials(db, eq_lineage["benchmark"])
+            trials = job_data.benchmark_trials(db, eq_lineage["benchmark"])
             held = set(eq_lineage.get("holdout_subjects") or [])
             pool = [t for t in trials if t.subject.code in held] or trials
             if not pool:
                 raise JobFailed("the models' benchmark has no trials to follow")
             trial = min(pool, key=lambda t: (abs((t.speed_mps or 1.0) - 1.0), t.id))
-        (rec,) = _recordings(ctx, [trial], 0.1, 0.15)
         trial_id, subject_id, speed = trial.id, trial.subject_id, trial.speed_mps
+    (rec,) = _recordings(ctx, [trial], 0.1, 0.15)
     ctx.log(f"bypass test on trial {trial_id}, {p.step} steps")
 
     def progress(done_s, total_s):
@@ -218,9 +191,9 @@ def bypass(ctx: JobContext, p) -> dict:
     except Cancelled:
         raise JobCancelled("cancelled during the bypass simulation") from None
     doc = result.to_dict()
-    with session_scope() as db:
-        subject = db.get(Subject, subject_id)
-        leg = db.scalar(select(Prosthesis).where(Prosthesis.slug == "osl-knee-ankle"))
+    with job_data.session() as db:
+        subject = job_data.subject(db, subject_id)
+        leg = job_data.prosthesis_by_slug(db, "osl-knee-ankle")
     draft = draft_trial(ctx.store, subject_id=subject.id, recording=result.recording, source="simulated",
                         speed_mps=speed, prosthesis=leg, controller="impedance", user_id=ctx.user_id,
                         produced_by_job_id=ctx.job_id, track=ctx.track,
@@ -241,19 +214,14 @@ def export(ctx: JobContext, p) -> dict[str, Any]:
     try:
         paths = export_model(model, folder)
         ctx.progress(0.8, "storing artifacts")
-        with session_scope() as db:
-            names = {a.name for a in db.scalars(select(ModelArtifact).where(ModelArtifact.model_id == p.model))}
+        with job_data.session() as db:
+            names = job_data.artifact_names(db, p.model)
         fresh = {k: v for k, v in paths.items() if v.name not in names}
         artifacts = _store_files(ctx, f"models/{p.model}/job-{ctx.job_id}-{ctx.token[:12]}", fresh)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
-    def write(db) -> None:  # the new files' rows with the job's success; a name made meanwhile is kept
-        have = {a.name for a in db.scalars(select(ModelArtifact).where(ModelArtifact.model_id == p.model))}
-        for a in artifacts:
-            if a["name"] not in have:
-                db.add(ModelArtifact(model_id=p.model, **a))
-
-    ctx.on_success(write)
+    # the new files' rows with the job's success; a name made meanwhile is kept
+    ctx.on_success(lambda db: job_data.add_artifacts(db, p.model, artifacts))
     base = f"/api/v1/models/{p.model}/artifacts"
     return {"model_id": p.model, "artifacts": {k: f"{base}/{v.name}" for k, v in paths.items()}}

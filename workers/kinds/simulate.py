@@ -7,42 +7,20 @@ the able-bodied reference (its right, intact side) the symmetry index is compute
 from __future__ import annotations
 
 import time
-from typing import Any
 
-from sqlalchemy import select
-from sqlalchemy.orm import selectinload
-
-from backend.db.models import Prosthesis, Subject, Trial
-from backend.db.session import session_scope
+from backend.services import job_data
 from backend.services.prostheses import prosthesis_entry
 from backend.services.streams import load_recording
 from backend.services.trials import draft_trial
 from workers.runner import JobCancelled, JobContext, JobFailed
 
-NEEDED = ("pelvis_position",)
-
-
-def pick_capture(db, subject: Subject, speed_mps: float, trial_id: int | None) -> Trial:
-    if trial_id is not None:
-        trial = db.get(Trial, trial_id, options=[selectinload(Trial.streams)])
-    else:
-        captures = list(db.scalars(select(Trial).where(Trial.subject_id == subject.id, Trial.source == "capture")
-                                   .options(selectinload(Trial.streams))))
-        captures = [t for t in captures if {s.name for s in t.streams} >= set(NEEDED)]
-        if not captures:
-            raise JobFailed(f"subject {subject.code} has no capture trial with a pelvic trajectory to replay; "
-                            "upload one (C3D or TRC with ASIS/PSIS markers) first")
-        trial = min(captures, key=lambda t: (abs((t.speed_mps if t.speed_mps is not None else 1e9) - speed_mps), -t.id))
-    missing = set(NEEDED) - {s.name for s in trial.streams}
-    if missing:
-        raise JobFailed(f"trial {trial.id} has no {', '.join(sorted(missing))} stream to replay")
-    return trial
+pick_capture = job_data.pick_capture  # the capture a run replays (also used by the study kind)
 
 
 MARKS = ("reference", "reference_symmetry", "unsuitable_capture", "capture_suitability", "plausibility")
 
 
-def run_reference(db, subject: Subject, p):
+def run_reference(db, subject, p):
     """The normative reference a run is read against: the named one without this subject, else the
     published set of the run's speed class."""
     from backend.services.references import get_reference, leg_length_m
@@ -76,11 +54,11 @@ def run(ctx: JobContext, p) -> dict:
     from gse.errors import GSEError
     from gse.sim import PelvicTrajectory, ReferenceGait, SimulationCancelled, simulate
 
-    with session_scope() as db:
-        subject = db.scalar(select(Subject).where(Subject.code == p.subject))
+    with job_data.session() as db:
+        subject = job_data.subject_by_code(db, p.subject)
         if subject is None:
             raise JobFailed(f"unknown subject {p.subject!r}")
-        pros = db.scalar(select(Prosthesis).where(Prosthesis.slug == p.prosthesis))
+        pros = job_data.prosthesis_by_slug(db, p.prosthesis)
         if pros is None:
             raise JobFailed(f"unknown prosthesis {p.prosthesis!r}")
         entry = prosthesis_entry(pros)
@@ -88,8 +66,8 @@ def run(ctx: JobContext, p) -> dict:
         capture_id, mass = capture.id, subject.mass_kg
         capture_analysis = dict(capture.analysis or {})
         norm = run_reference(db, subject, p)
-        ctx.progress(0.02, f"reading capture trial {capture.id}")
-        recording = load_recording(ctx.store, capture)
+    ctx.progress(0.02, f"reading capture trial {capture.id}")
+    recording = load_recording(ctx.store, capture)  # the session is closed: no transaction held over file reads
     if mass is None:
         raise JobFailed(f"subject {p.subject} has no body mass; set mass_kg first")
     ctx.log(f"replaying trial {capture_id} ({p.subject}) with {entry['name']} at {p.speed_mps} m/s, "
@@ -127,9 +105,6 @@ def run(ctx: JobContext, p) -> dict:
     ctx.progress(0.92, "storing the simulated trial")
     summary = {k: metrics[k] for k in ("tracking", "interface", "hip", "grf", "stance_percent", "rig", "knee", "ankle",
                                         "leg_layout", "leg_controller", "models") if k in metrics}
-    with session_scope() as db:
-        subject = db.scalar(select(Subject).where(Subject.code == p.subject))
-        pros = db.scalar(select(Prosthesis).where(Prosthesis.slug == p.prosthesis))
     draft = draft_trial(ctx.store, subject_id=subject.id, recording=run_.recording, source="simulated",
                         speed_mps=p.speed_mps, prosthesis=pros, controller=p.controller, user_id=ctx.user_id,
                         produced_by_job_id=ctx.job_id, track=ctx.track, notes=f"PTSR replay of trial {capture_id}",
@@ -148,17 +123,17 @@ def _load_cell(store, p):
     from gse.errors import GSEError
     from gse.sim import PelvicTrajectory, ReferenceGait
 
-    with session_scope() as db:
-        subject = db.scalar(select(Subject).where(Subject.code == p.subject))
+    with job_data.session() as db:
+        subject = job_data.subject_by_code(db, p.subject)
         if subject is None:
             raise JobFailed(f"unknown subject {p.subject!r}")
-        pros = db.scalar(select(Prosthesis).where(Prosthesis.slug == p.prosthesis))
+        pros = job_data.prosthesis_by_slug(db, p.prosthesis)
         if pros is None:
             raise JobFailed(f"unknown prosthesis {p.prosthesis!r}")
         entry = prosthesis_entry(pros)
         capture = pick_capture(db, subject, p.speed_mps, None)
         capture_id, mass = capture.id, subject.mass_kg
-        recording = load_recording(store, capture)
+    recording = load_recording(store, capture)
     if mass is None:
         raise JobFailed(f"subject {p.subject} has no body mass; set mass_kg first")
     trajectory = PelvicTrajectory.from_recording(recording)

@@ -11,12 +11,8 @@ from __future__ import annotations
 
 import itertools
 
-from sqlalchemy import select
-
-from backend.db.models import Subject
-from backend.db.session import session_scope
+from backend.services import job_data
 from backend.services.streams import load_recording
-from workers.kinds.simulate import pick_capture
 from workers.runner import JobContext, succeeded_children
 
 ALL_PARTS = ["network", "observer", "force_feedforward"]
@@ -26,11 +22,10 @@ def leg_for_study(ctx: JobContext, subject_code: str, duration_s: float) -> floa
     """One leg for every run: sized from the subject's capture nearest 1.0 m/s."""
     from gse.sim import PelvicTrajectory, default_leg_length_m
 
-    with session_scope() as db:
-        subject = db.scalar(select(Subject).where(Subject.code == subject_code))
-        capture = pick_capture(db, subject, 1.0, None)
-        recording = load_recording(ctx.store, capture, names=["pelvis_position", "pelvis_orientation",
-                                                              "grf_left", "grf_right"])
+    with job_data.session() as db:
+        capture = job_data.pick_capture(db, job_data.subject_by_code(db, subject_code), 1.0, None)
+    recording = load_recording(ctx.store, capture, names=["pelvis_position", "pelvis_orientation",
+                                                          "grf_left", "grf_right"])
     return default_leg_length_m(PelvicTrajectory.from_recording(recording), duration_s)
 
 

@@ -8,7 +8,7 @@ import pytest
 
 from gse.catalogue import prosthesis
 from gse.errors import SimulationError
-from gse.sim import PelvicTrajectory, default_leg_length_m, simulate
+from gse.sim import default_leg_length_m, simulate
 from gse.sim import _kernels as K
 from gse.sim._assumptions import RIG_PARTS, RigModel
 from gse.sim._run import prepare, run_loop, static_belt_load
