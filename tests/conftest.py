@@ -260,3 +260,19 @@ def wait_job(client, headers, job_id: int, timeout: float = 60.0, until=("succee
         if time.monotonic() > deadline:
             raise AssertionError(f"job {job_id} still {j['status']} after {timeout} s: {j}")
         time.sleep(0.05)
+
+
+def upload_capture(client, users, folder: Path, subject: str = "H1", speed_mps: float = 1.0,
+                   duration_s: float = 20.0, seed: int = 11) -> dict:
+    """A synthetic walk of a demo subject uploaded as a clinician's C3D capture; the trial document."""
+    from gse.io import write_c3d
+    from gse.synth import demo_subject, synth_walk
+
+    path = Path(folder) / f"{subject}_{speed_mps:.1f}mps.c3d"
+    write_c3d(synth_walk(demo_subject(subject), speed_mps, duration_s, seed=seed), path)
+    sid = client.get(f"/api/v1/subjects?code={subject}", headers=users.h("viewer")).json()["items"][0]["id"]
+    r = client.post("/api/v1/trials", data={"subject_id": str(sid), "speed_mps": str(speed_mps)},
+                    files=[("file", (path.name, path.read_bytes(), "application/octet-stream"))],
+                    headers=users.h("clinician"))
+    assert r.status_code == 201, r.text
+    return r.json()

@@ -1,7 +1,8 @@
 """Seed data, idempotent: the prosthesis catalogue (Table II and more) and Table III's subjects.
 
-Re-running adds what is missing and never overwrites a lab's edits, except that an empty
-``sim`` object is filled from the catalogue.
+Re-running adds what is missing and never overwrites a lab's edits: a prosthesis row that lacks a
+simulation parameter its component's schema requires gets it (its own catalogue value, else the
+component's default).
 """
 
 from __future__ import annotations
@@ -17,17 +18,20 @@ PROSTHESIS_FIELDS = ("name", "component", "weight_g", "motion_range_deg", "drive
 
 
 def seed_prostheses(db: Session) -> dict[str, int]:
-    added = updated = 0
+    """Add the catalogue's prostheses a lab lacks, and bring every row's simulation parameters up to
+    date with the typed schema (a parameter added to the model reaches existing rows; a lab's values
+    are never changed)."""
+    from backend.services.prosthesis_params import bring_up_to_date
+
+    added = 0
     for entry in catalogue.prostheses():
         row = db.scalar(select(Prosthesis).where(Prosthesis.slug == entry["slug"]))
         if row is None:
             db.add(Prosthesis(slug=entry["slug"], **{k: entry.get(k) for k in PROSTHESIS_FIELDS}))
             added += 1
-        elif not row.sim and entry.get("sim"):
-            row.sim = entry["sim"]
-            updated += 1
     db.flush()
-    return {"prostheses_added": added, "prostheses_updated": updated}
+    updated = bring_up_to_date(db)
+    return {"prostheses_added": added, "prostheses_updated": len(updated)}
 
 
 def seed_subjects(db: Session) -> dict[str, int]:

@@ -16,6 +16,7 @@ from sqlalchemy import func, select, update
 
 from backend.db.models import Job, JobLog, Trial, TrialFile, TrialStream
 from backend.db.session import session_scope
+from tests.conftest import upload_capture
 
 
 def _queued(kind: str, params: dict, user_id: int | None = None, parent_id: int | None = None) -> tuple[int, str]:
@@ -49,17 +50,7 @@ def _trial_rows(job_id: int) -> tuple[int, int, int]:
 
 @pytest.fixture
 def h1_capture(client, users, tmp_path):
-    from gse.io import write_c3d
-    from gse.synth import demo_subject, synth_walk
-
-    path = tmp_path / "H1_1.0mps.c3d"
-    write_c3d(synth_walk(demo_subject("H1"), 1.0, 12.0, seed=11), path)
-    sid = client.get("/api/v1/subjects?code=H1", headers=users.h("viewer")).json()["items"][0]["id"]
-    r = client.post("/api/v1/trials", data={"subject_id": str(sid), "speed_mps": "1.0"},
-                    files=[("file", (path.name, path.read_bytes(), "application/octet-stream"))],
-                    headers=users.h("clinician"))
-    assert r.status_code == 201, r.text
-    return r.json()
+    return upload_capture(client, users, tmp_path, duration_s=12.0)
 
 
 SIM = {"subject": "H1", "prosthesis": "otto-7e7", "speed_mps": 1.0, "controller": "position", "duration_s": 10.0,

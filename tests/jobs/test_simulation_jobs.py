@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import pytest
 
-from tests.conftest import wait_job
+from tests.conftest import upload_capture, wait_job
 
 
 @pytest.fixture
@@ -15,17 +15,7 @@ def lab_any(sqlite_lab):
 
 @pytest.fixture
 def h1_capture(client, users, tmp_path):
-    from gse.io import write_c3d
-    from gse.synth import demo_subject, synth_walk
-
-    path = tmp_path / "H1_1.0mps.c3d"
-    write_c3d(synth_walk(demo_subject("H1"), 1.0, 20.0, seed=11), path)
-    sid = client.get("/api/v1/subjects?code=H1", headers=users.h("viewer")).json()["items"][0]["id"]
-    r = client.post("/api/v1/trials", data={"subject_id": str(sid), "speed_mps": "1.0"},
-                    files=[("file", (path.name, path.read_bytes(), "application/octet-stream"))],
-                    headers=users.h("clinician"))
-    assert r.status_code == 201, r.text
-    return r.json()
+    return upload_capture(client, users, tmp_path, duration_s=20.0)
 
 
 def _submit(client, users, kind, params, role="clinician"):
