@@ -193,11 +193,12 @@ def client(lab_any):
 
 
 class WorkerProcess:
-    def __init__(self, lab: Lab, queues: str = "short,long", concurrency: int = 1, log_path: Path | None = None):
+    def __init__(self, lab: Lab, queues: str = "short,long", concurrency: int = 1, log_path: Path | None = None,
+                 module: str = "backend.cli", env: dict[str, str] | None = None):
         self.lab = lab
         self.log_path = log_path or (lab.data_dir / f"worker-{uuid.uuid4().hex[:6]}.log")
-        env = {**os.environ, **lab.env, "PYTHONUNBUFFERED": "1"}
-        self.proc = subprocess.Popen([sys.executable, "-m", "backend.cli", "worker", "--queues", queues,
+        env = {**os.environ, **lab.env, "PYTHONUNBUFFERED": "1", **(env or {})}
+        self.proc = subprocess.Popen([sys.executable, "-m", module, "worker", "--queues", queues,
                                       "--concurrency", str(concurrency), "--loglevel", "info"],
                                      cwd=ROOT, env=env, stdout=open(self.log_path, "wb"), stderr=subprocess.STDOUT,
                                      start_new_session=True)

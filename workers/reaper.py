@@ -26,9 +26,13 @@ log = logging.getLogger("gse.reaper")
 
 
 def reap_once(now: dt.datetime | None = None) -> dict[str, int]:
-    from workers.runner import send
+    from backend.storage import get_store
+    from workers.runner import attempt_root, send
 
-    counts = job_engine.reap(now or job_engine.utcnow(), get_settings().job_stale_after_s, send, log.warning)
+    def discard(job_id: int, token: str) -> None:
+        get_store().delete_prefix(attempt_root(job_id, token))
+
+    counts = job_engine.reap(now or job_engine.utcnow(), get_settings().job_stale_after_s, send, log.warning, discard)
     if any(counts.values()):
         log.info("reaper: %s", counts)
     return counts

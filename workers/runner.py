@@ -61,6 +61,12 @@ def backoff_s(attempt: int) -> float:
     return min(60.0, 2.0 ** attempt)
 
 
+def attempt_root(job_id: int, token: str) -> str:
+    """The store folder every file of one attempt goes under: removed with the attempt when it does not
+    succeed, by the runner (it failed, was cancelled or superseded) or by the reaper (its worker died)."""
+    return f"jobs/{job_id}/{token[:12]}"
+
+
 # --- submission --------------------------------------------------------------------------------
 
 def send(job_id: int, token: str, queue: str, countdown: float | None = None) -> None:
@@ -95,6 +101,8 @@ class JobContext:
         self.phase = phase
         self.store = get_store()
         self._written: list[str] = []
+        self.root = attempt_root(job_id, token)
+        self._folders = 0
         self._on_success: list[tuple[Any, str | None, Any]] = []
         self._last_progress = 0.0
         self._last_stop_check = 0.0
@@ -136,10 +144,16 @@ class JobContext:
         self._written.append(key)
         return key
 
+    def new_folder(self, name: str) -> str:
+        """A fresh store folder of this attempt (under ``root``) for one trial's or model's files."""
+        self._folders += 1
+        return f"{self.root}/{name}-{self._folders}"
+
     def discard_written(self) -> None:
         for key in reversed(self._written):
             self.store.delete(key)
             self.store.delete_prefix(key)  # a trial's whole folder is tracked by its prefix
+        self.store.delete_prefix(self.root)
         self._written.clear()
 
     def keep_written(self) -> None:
@@ -170,7 +184,10 @@ class JobContext:
             return None  # a concurrent attempt made this cell between the look and the insert
         if made is None:
             return None
-        child_id, token, queue = made
+        child_id, token, queue, new = made
+        if not new:  # an earlier attempt's cell that no worker took: its message again, then as existing
+            send(child_id, token, queue)
+            return None
         send(child_id, token, queue)  # the row as committed: no second session to read it back
         return child_id
 

@@ -130,10 +130,14 @@ def requeue_after(job_id: int, token: str, phase: str, delay_s: float, message: 
 # --- fan-out -------------------------------------------------------------------------------------
 
 def create_child(parent_id: int, token: str, kind: str, params: dict[str, Any], user_id: int | None,
-                 key: str | None) -> tuple[int, str, str] | None:
-    """A child job of a parent this attempt holds: (id, token, queue), or None when ``key``'s cell
-    already exists. AttemptLost if the attempt no longer holds the parent (or it was cancelled);
-    IntegrityError if a concurrent attempt made the cell between the look and the insert."""
+                 key: str | None) -> tuple[int, str, str, bool] | None:
+    """A child job of a parent this attempt holds: (id, token, queue, made) to send, or None when
+    ``key``'s cell already exists and has its message. A cell an earlier attempt made but that no worker
+    has taken (that attempt may have died between the commit and the send) gets a new attempt token
+    and is returned with made=False to send again: a message of the old token, if one was sent, is then
+    stale and skipped, so the child runs once either way. AttemptLost if this attempt no longer holds
+    the parent (or it was cancelled); IntegrityError if a concurrent attempt made the cell between the
+    look and the insert."""
     from backend.services.jobs import create_job
 
     with session_scope() as db:
@@ -141,11 +145,19 @@ def create_child(parent_id: int, token: str, kind: str, params: dict[str, Any], 
                                               Job.cancel_requested.is_(False)))
         if held is None:
             raise AttemptLost()
-        if key is not None and db.scalar(select(Job.id).where(Job.parent_id == parent_id,
-                                                               Job.child_key == key)) is not None:
-            return None
+        if key is not None:
+            old = db.execute(select(Job.id, Job.status, Job.started_at, Job.reserved_by, Job.attempt_token, Job.queue)
+                             .where(Job.parent_id == parent_id, Job.child_key == key)).one_or_none()
+            if old is not None:
+                if old.status != "queued" or old.started_at is not None or old.reserved_by is not None:
+                    return None
+                new = uuid.uuid4().hex
+                res = db.execute(update(Job).where(Job.id == old.id, Job.attempt_token == old.attempt_token,
+                                                   Job.status == "queued").values(attempt_token=new,
+                                                                                   enqueued_at=utcnow()))
+                return (old.id, new, old.queue, False) if res.rowcount == 1 else None
         child = create_job(db, kind, params, user_id=user_id, parent_id=parent_id, child_key=key)
-        return child.id, child.attempt_token, child.queue
+        return child.id, child.attempt_token, child.queue, True
 
 
 def mark_waiting(job_id: int, token: str) -> bool:
@@ -219,9 +231,11 @@ def _log_line(db, job_id: int, line: str) -> None:
     db.add(JobLog(job_id=job_id, seq=job.log_lines, line=line))
 
 
-def reap(now: dt.datetime, stale_after_s: float, send: Send, log_warning: Callable[..., None]) -> dict[str, int]:
-    """One pass of recovery (see ``workers.reaper``): lost running jobs re-queued or failed, messages
-    a dead node held sent again, waiting parents whose children all ended resumed."""
+def reap(now: dt.datetime, stale_after_s: float, send: Send, log_warning: Callable[..., None],
+         discard: Callable[[int, str], None] = lambda _job, _token: None) -> dict[str, int]:
+    """One pass of recovery (see ``workers.reaper``): lost running jobs re-queued or failed (and what
+    the lost attempt had written removed: ``discard(job_id, its token)``), messages a dead node held
+    sent again, waiting parents whose children all ended resumed."""
     stale = now - dt.timedelta(seconds=stale_after_s)
     counts = {"requeued": 0, "failed": 0, "cancelled": 0, "resent": 0, "resumed": 0}
     to_send: list[tuple[int, str, str]] = []
@@ -259,6 +273,11 @@ def reap(now: dt.datetime, stale_after_s: float, send: Send, log_warning: Callab
                 _log_line(db, row.id, f"reaper: worker {row.worker or '?'} lost the job; {key}")
                 if key == "requeued":
                     to_send.append((row.id, token, row.queue))
+        if res.rowcount == 1:
+            try:  # the lost attempt's files: it can write no rows now (its token is gone)
+                discard(row.id, row.attempt_token)
+            except Exception:
+                log_warning("reaper could not remove the files of job %s's lost attempt", row.id, exc_info=True)
         if key != "requeued" and res.rowcount == 1:
             parent = parent_of(row.id)
             if parent is not None:

@@ -146,19 +146,20 @@ def draft_trial(store: ArtifactStore, *, subject_id: int | None, recording: Reco
                 files: list[StagedFile] = (), speed_mps: float | None = None, prosthesis: Prosthesis | None = None,
                 controller: str | None = None, notes: str = "", user_id: int | None = None,
                 benchmark_id: int | None = None, produced_by_job_id: int | None = None,
-                extra_meta: dict[str, Any] | None = None, track=None) -> TrialDraft:
+                extra_meta: dict[str, Any] | None = None, track=None, prefix: str | None = None) -> TrialDraft:
     """Store a trial's original files and streams; on any failure nothing remains.
 
     ``track(key)`` (optional) is told every artifact key before it is written, so a job can
     remove them if it fails later. ``subject_id`` may be None when the subject row is created in
-    the same transaction as the trial (set ``fields["subject_id"]`` before ``insert``).
+    the same transaction as the trial (set ``fields["subject_id"]`` before ``insert``). ``prefix``
+    (optional) is the store folder to use; a job gives its attempt's own (see ``JobContext.new_folder``).
     """
     if speed_mps is None:
         speed_mps = file_speed(recording.meta.get("speed_mps"))
     meta = recording_meta(recording)
     if extra_meta:
         meta.update(extra_meta)
-    prefix = f"trials/{uuid.uuid4().hex}"
+    prefix = prefix or f"trials/{uuid.uuid4().hex}"
     fields = dict(subject_id=subject_id, prosthesis_id=prosthesis.id if prosthesis else None, source=source,
                   speed_mps=speed_mps, controller=controller, notes=notes, meta=meta, created_by=user_id,
                   benchmark_id=benchmark_id, produced_by_job_id=produced_by_job_id)

@@ -42,7 +42,7 @@ def camargo_drafts(ctx: JobContext, root: Path, fraction: tuple[float, float]):
         files = [_staged(path, f"{sensor}-{path.name}") for sensor, path in sorted(t.files.items())]
         drafts.append((t, draft_trial(ctx.store, subject_id=None, recording=rec, source="benchmark",
                                       files=files, speed_mps=t.speed_mps, user_id=ctx.user_id,
-                                      produced_by_job_id=ctx.job_id, track=ctx.track,
+                                      produced_by_job_id=ctx.job_id, track=ctx.track, prefix=ctx.new_folder("trial"),
                                       extra_meta={"benchmark_trial": t.trial, "date": t.date})))
     return index, drafts
 
@@ -98,7 +98,8 @@ def import_demo(ctx: JobContext, seed: int) -> dict[str, Any]:
             capture_drafts.append(draft_trial(
                 ctx.store, subject_id=demo_subjects[c["subject"]].id, recording=read(path), source="capture",
                 files=[_staged(path, path.name)], speed_mps=c["speed_mps"], user_id=ctx.user_id,
-                produced_by_job_id=ctx.job_id, track=ctx.track, notes="synthetic demo capture (gse.synth)",
+                produced_by_job_id=ctx.job_id, track=ctx.track, prefix=ctx.new_folder("trial"),
+                notes="synthetic demo capture (gse.synth)",
                 extra_meta={"synthetic": True, "seed": seed}))
         index, bench_drafts = camargo_drafts(ctx, work / "benchmark", (0.4, 0.95))
     finally:

@@ -105,7 +105,7 @@ def train(ctx: JobContext, p) -> dict:
         paths = model.save(folder)
         normalization = json.loads(paths["normalization"].read_text())
         # the files under this job's own folder; the model's rows only with the job's success
-        artifacts = _store_files(ctx, f"models/job-{ctx.job_id}-{ctx.token[:12]}", paths)
+        artifacts = _store_files(ctx, ctx.new_folder("model"), paths)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 
@@ -145,7 +145,7 @@ def evaluate(ctx: JobContext, p) -> dict:
     ctx.progress(0.45, "predicting")
     result = evaluate_model(model, recordings).to_dict()
     ctx.check_cancel()
-    key = ctx.track(f"models/{p.model}/evaluation-job-{ctx.job_id}-{ctx.token[:12]}.json")
+    key = ctx.track(f"{ctx.new_folder('evaluation')}/evaluation.json")
     body = json.dumps(result, allow_nan=False).encode()
     obj = ctx.store.put_bytes(key, body)
 
@@ -196,7 +196,7 @@ def bypass(ctx: JobContext, p) -> dict:
         leg = job_data.prosthesis_by_slug(db, "osl-knee-ankle")
     draft = draft_trial(ctx.store, subject_id=subject.id, recording=result.recording, source="simulated",
                         speed_mps=speed, prosthesis=leg, controller="impedance", user_id=ctx.user_id,
-                        produced_by_job_id=ctx.job_id, track=ctx.track,
+                        produced_by_job_id=ctx.job_id, track=ctx.track, prefix=ctx.new_folder("trial"),
                         notes=f"OSL bypass ({p.step} steps) following benchmark trial {trial_id}",
                         extra_meta={"benchmark_trial_id": trial_id, "step": p.step,
                                     "models": [p.model_equilibrium, p.model_impedance], "rmsd_deg": doc["rmsd_deg"]})
@@ -217,7 +217,7 @@ def export(ctx: JobContext, p) -> dict[str, Any]:
         with job_data.session() as db:
             names = job_data.artifact_names(db, p.model)
         fresh = {k: v for k, v in paths.items() if v.name not in names}
-        artifacts = _store_files(ctx, f"models/{p.model}/job-{ctx.job_id}-{ctx.token[:12]}", fresh)
+        artifacts = _store_files(ctx, ctx.new_folder("export"), fresh)
     finally:
         shutil.rmtree(folder, ignore_errors=True)
 

@@ -107,7 +107,8 @@ def run(ctx: JobContext, p) -> dict:
                                         "leg_layout", "leg_controller", "models") if k in metrics}
     draft = draft_trial(ctx.store, subject_id=subject.id, recording=run_.recording, source="simulated",
                         speed_mps=p.speed_mps, prosthesis=pros, controller=p.controller, user_id=ctx.user_id,
-                        produced_by_job_id=ctx.job_id, track=ctx.track, notes=f"PTSR replay of trial {capture_id}",
+                        produced_by_job_id=ctx.job_id, track=ctx.track, prefix=ctx.new_folder("trial"),
+                        notes=f"PTSR replay of trial {capture_id}",
                         extra_meta={"capture_trial_id": capture_id, "seed": p.seed, "duration_s": p.duration_s,
                                     **({"models": metrics["models"]} if metrics.get("models") else {}),
                                     "summary": summary, "symmetry": metrics.get("symmetry", []),
