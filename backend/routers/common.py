@@ -1,5 +1,6 @@
-"""What every router shares: bounded ids, pagination, and the route class that hands a
-request's database connection back before FastAPI serialises the response."""
+"""What every router shares: bounded ids and page parameters, and the route class that hands a
+request's database connection back before FastAPI serialises the response (pagination itself is
+``backend.services.common.page``)."""
 
 from __future__ import annotations
 
@@ -10,10 +11,8 @@ from typing import Annotated, Any
 
 from fastapi import Path, Query
 from fastapi.routing import APIRoute
-from sqlalchemy import Select, func, select
-from sqlalchemy.orm import Session
 
-from backend.db.session import release_connection
+from backend.services.common import paginate, release_sessions  # noqa: F401  (paginate: the routers still use it here)
 
 MAX_ID = 2_147_483_647  # ids are 32-bit on every backend
 IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
@@ -22,22 +21,11 @@ LimitQ = Annotated[int, Query(ge=1, le=500, description="page size (≤ 500)")]
 OffsetQ = Annotated[int, Query(ge=0, le=10_000_000, description="items to skip")]
 
 
-def paginate(db: Session, stmt: Select, limit: int, offset: int) -> tuple[list, int]:
-    total = db.scalar(select(func.count()).select_from(stmt.order_by(None).subquery())) or 0
-    items = list(db.scalars(stmt.limit(limit).offset(offset)))
-    return items, int(total)
-
-
 # --- connections are held only by running threads ---------------------------------------------
 
 def _release_sessions(kwargs: dict[str, Any], failed: bool) -> None:
-    for value in kwargs.values():
-        if not isinstance(value, Session) or not value.in_transaction():
-            continue
-        if failed:
-            value.rollback()  # whatever the endpoint left half-done is discarded, as at close
-        else:
-            release_connection(value)
+    # a failed endpoint's half-done work is discarded, as at close
+    release_sessions(kwargs.values(), failed)
 
 
 def _releasing(endpoint: Callable) -> Callable:

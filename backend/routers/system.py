@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from fastapi import APIRouter
 from fastapi.responses import JSONResponse
-from sqlalchemy import text
 
-from backend.db.session import get_engine
 from backend.routers.common import ReleasingRoute
+from backend.services.common import ping_database
 
 router = APIRouter(route_class=ReleasingRoute, tags=["system"])
 
@@ -22,8 +21,7 @@ async def health() -> dict:  # answered on the event loop: no I/O, no thread
 def ready():
     checks: dict[str, str] = {}
     try:
-        with get_engine().connect() as conn:
-            conn.execute(text("SELECT 1"))
+        ping_database()
         checks["database"] = "ok"
     except Exception as exc:
         checks["database"] = f"unreachable: {type(exc).__name__}"
