@@ -1,32 +1,44 @@
-"""Users, passwords, bearer tokens, browser sessions with CSRF protection, roles and audit events.
+"""The HTTP side of users and sessions: the dependencies every protected route declares (the
+request's database session, the current user, role checks), cookies and CSRF.
 
-* Passwords: Argon2id (memory-hard), via argon2-cffi.
-* Bearer tokens: ``gse_`` + 256 random bits, shown once; only their HMAC-SHA-256 (keyed with
-  GSE_SECRET_KEY) is stored (long random strings need no slow hash), with optional expiry and
-  revocation.
-* Browser sessions: a random cookie (HttpOnly, SameSite=Lax) stored the same way; each
-  session has a CSRF token, sent back in the ``X-CSRF-Token`` header or a ``csrf_token`` form
-  field on every state-changing request that authenticates with the cookie.
+What is stored and checked (passwords, bearer tokens, browser sessions, the login throttle, the
+audit trail) is ``backend.services.users``; a credential it refuses becomes 401 here.
+
+* Browser sessions: a random cookie (HttpOnly, SameSite=Lax); each session has a CSRF token, sent
+  back in the ``X-CSRF-Token`` header or a ``csrf_token`` form field on every state-changing request
+  that authenticates with the cookie.
 """
 
 from __future__ import annotations
 
-import datetime as dt
-import hashlib
 import hmac
-import secrets
 from typing import Annotated, Any
 
-import anyio
-from argon2 import PasswordHasher
-from argon2.exceptions import InvalidHashError, VerificationError, VerifyMismatchError
 from fastapi import Depends, Request
-from sqlalchemy import select
-from sqlalchemy.orm import Session
 
-from backend.db.models import ROLES, ApiToken, AuditEvent, User, WebSession, utcnow
-from backend.db.session import release_connection, session_factory
 from backend.errors import Problem
+from backend.services.common import Session, release_connection, request_session
+from backend.services.users import (  # noqa: F401  (re-exported: the names the dashboard and tests use)
+    ROLES,
+    LoginThrottle,
+    NotAuthenticated,
+    User,
+    check_credentials,
+    create_user,
+    end_session,
+    hash_password,
+    issue_token,
+    login_throttle,
+    record,
+    role_at_least,
+    session_for_cookie,
+    session_user,
+    set_password,
+    start_session,
+    token_state,
+    user_for_token,
+    verify_password,
+)
 from backend.settings import get_settings
 
 SESSION_COOKIE = "gse_session"
@@ -34,256 +46,34 @@ CSRF_COOKIE = "gse_csrf"
 CSRF_HEADER = "x-csrf-token"
 SAFE_METHODS = {"GET", "HEAD", "OPTIONS"}
 
-_hasher = PasswordHasher()  # Argon2id, 64 MiB, t=3 (argon2-cffi's RFC 9106 low-memory profile)
+
+def client_ip(request: Request | None) -> str:
+    """The client's address as the audit trail and the login throttle know it ("" when unknown)."""
+    return request.client.host if request is not None and request.client is not None else ""
 
 
-def hash_password(password: str) -> str:
-    if len(password) < 8:
-        from backend.services.errors import Invalid
-
-        raise Invalid("password must be at least 8 characters", field="password")
-    return _hasher.hash(password)
-
-
-def verify_password(password_hash: str, password: str) -> bool:
-    try:
-        return _hasher.verify(password_hash, password)
-    except (VerifyMismatchError, VerificationError, InvalidHashError):
-        return False
-
-
-# --- logging in: constant-ish time, throttled ----------------------------------------------------
-
-_DUMMY_HASH: str | None = None
-
-
-def _dummy_hash() -> str:
-    global _DUMMY_HASH
-    if _DUMMY_HASH is None:
-        _DUMMY_HASH = _hasher.hash(secrets.token_urlsafe(16))
-    return _DUMMY_HASH
-
-
-class LoginThrottle:
-    """Failed logins per account and per client address, with exponential back-off.
-
-    After ``free`` failures (5 per account, 20 per address) within ``window_s``, each further
-    attempt must wait 2^(n - free) s (at most ``max_wait_s``) after the last failure; until then it
-    is refused with 429 and Retry-After, without looking at the password. A success clears the
-    account's count. Counts live in this process (each server process throttles on its own)."""
-
-    def __init__(self, window_s: float = 900.0, max_wait_s: float = 900.0):
-        import threading
-
-        self.window_s, self.max_wait_s = window_s, max_wait_s
-        self._fails: dict[tuple[str, str], tuple[int, float]] = {}
-        self._lock = threading.Lock()
-
-    FREE = {"account": 5, "address": 20}
-
-    def _entry(self, key: tuple[str, str], now: float) -> tuple[int, float]:
-        n, last = self._fails.get(key, (0, 0.0))
-        if n and now - last > self.window_s:
-            self._fails.pop(key, None)
-            return 0, 0.0
-        return n, last
-
-    def wait_s(self, email: str, address: str, now: float | None = None) -> float:
-        import time
-
-        now = time.monotonic() if now is None else now
-        wait = 0.0
-        with self._lock:
-            for kind, value in (("account", email), ("address", address)):
-                n, last = self._entry((kind, value), now)
-                over = n - self.FREE[kind]
-                if over >= 0:
-                    wait = max(wait, min(self.max_wait_s, 2.0 ** over) - (now - last))
-        return max(0.0, wait)
-
-    def failed(self, email: str, address: str) -> None:
-        import time
-
-        now = time.monotonic()
-        with self._lock:
-            for key in (("account", email), ("address", address)):
-                n, _ = self._entry(key, now)
-                self._fails[key] = (n + 1, now)
-
-    def succeeded(self, email: str) -> None:
-        with self._lock:
-            self._fails.pop(("account", email), None)
-
-    def clear(self) -> None:
-        with self._lock:
-            self._fails.clear()
-
-
-login_throttle = LoginThrottle()
+def refused(exc: NotAuthenticated) -> Problem:
+    """The API's answer to refused credentials: 429 with Retry-After while throttled, else 401."""
+    if exc.retry_after_s:
+        return Problem(429, exc.detail, headers={"Retry-After": str(int(exc.retry_after_s))})
+    return Problem(401, exc.detail)
 
 
 def check_login(db: Session, request: Request | None, email: str, password: str, via: str) -> User:
-    """The user these credentials belong to, or Problem 401 (429 while throttled). Unknown and
-    inactive accounts cost one Argon2 verification too, so the answer's time does not tell which
-    e-mails have accounts. Every failure and every throttled attempt leaves an audit row."""
-    import math
-
-    email = email.strip().lower()
-    address = request.client.host if request is not None and request.client is not None else ""
-    wait = login_throttle.wait_s(email, address)
-    if wait > 0:
-        audit(db, None, "login_throttled", "user", "", {"email": email, "via": via, "retry_after_s": math.ceil(wait)},
-              request)
-        db.commit()
-        raise Problem(429, f"too many failed logins; try again in {math.ceil(wait)} s",
-                      headers={"Retry-After": str(math.ceil(wait))})
-    user = db.scalar(select(User).where(User.email == email))
-    ok = verify_password(user.password_hash if user is not None else _dummy_hash(), password)
-    if user is None or not user.active or not ok:
-        login_throttle.failed(email, address)
-        audit(db, user, "login_failed", "user", user.id if user else "", {"email": email, "via": via}, request)
-        db.commit()
-        raise Problem(401, "wrong e-mail or password")
-    login_throttle.succeeded(email)
-    return user
-
-
-def _sha256(value: str) -> str:
-    """Tokens and session cookies are stored as HMAC-SHA-256 keyed with GSE_SECRET_KEY, so a copy
-    of the database alone cannot be matched against leaked values. Every host of a lab must share
-    the key (it is generated into the data folder when not set)."""
-    key = get_settings().resolved_secret_key().encode()
-    return hmac.new(key, value.encode(), hashlib.sha256).hexdigest()
-
-
-def role_at_least(role: str, minimum: str) -> bool:
-    return ROLES.index(role) >= ROLES.index(minimum)
+    """The user these credentials belong to, or Problem 401 (429 while throttled); see
+    ``backend.services.users.check_credentials``."""
+    try:
+        return check_credentials(db, email, password, ip=client_ip(request), via=via)
+    except NotAuthenticated as exc:
+        raise refused(exc) from None
 
 
 # --- database session dependency -------------------------------------------------------------
 
-async def get_db():
-    """A session per request. Opening one does no I/O (it connects on first use), so this runs on
-    the event loop; closing only needs a thread when a transaction is still open (a rollback).
-
-    That thread comes from its own limiter, not the shared pool of request threads: a close
-    waiting for a request thread while it holds a pooled connection, and request threads waiting
-    for a connection, would deadlock under load (FastAPI closes its own dependencies the same way,
-    shielded from cancellation).
-    """
-    db = session_factory()()
-    try:
-        yield db
-    finally:
-        if db.in_transaction():
-            with anyio.CancelScope(shield=True):  # a client that went away still gets its connection back
-                await anyio.to_thread.run_sync(db.close, limiter=anyio.CapacityLimiter(1))
-        else:
-            db.close()
+SessionDep = Annotated[Session, Depends(request_session)]
 
 
-SessionDep = Annotated[Session, Depends(get_db)]
-
-
-# --- users and tokens ------------------------------------------------------------------------
-
-def create_user(db: Session, email: str, role: str, password: str) -> User:
-    email = email.strip().lower()
-    from backend.services.errors import Conflict, Invalid
-
-    if role not in ROLES:
-        raise Invalid(f"unknown role {role!r} (one of {', '.join(ROLES)})", field="role")
-    if "@" not in email:
-        raise Invalid(f"{email!r} is not an e-mail address", field="email")
-    if db.scalar(select(User).where(User.email == email)):
-        raise Conflict(f"a user {email} already exists", field="email")
-    user = User(email=email, role=role, password_hash=hash_password(password))
-    db.add(user)
-    db.flush()
-    return user
-
-
-def set_password(db: Session, user: User, password: str, keep_session: WebSession | None = None) -> int:
-    """Give ``user`` a new password and end their other browser sessions (a stolen cookie stops
-    working with the old password); ``keep_session`` is the session making the change, if any.
-    API tokens are separate credentials and stay valid: revoke them on their own. Returns the
-    number of sessions ended."""
-    user.password_hash = hash_password(password)
-    stmt = select(WebSession).where(WebSession.user_id == user.id)
-    if keep_session is not None:
-        stmt = stmt.where(WebSession.id != keep_session.id)
-    ended = 0
-    for ws in db.scalars(stmt):
-        db.delete(ws)
-        ended += 1
-    db.flush()
-    return ended
-
-
-def issue_token(db: Session, user: User, name: str = "", expires_days: float | None = None) -> tuple[ApiToken, str]:
-    """Create a bearer token; the plain value is returned once and never stored."""
-    raw = "gse_" + secrets.token_urlsafe(32)
-    expires = utcnow() + dt.timedelta(days=expires_days) if expires_days else None
-    tok = ApiToken(user_id=user.id, name=name, prefix=raw[:12], token_hash=_sha256(raw), expires_at=expires)
-    db.add(tok)
-    db.flush()
-    return tok, raw
-
-
-def token_state(tok: ApiToken) -> str:
-    if tok.revoked_at is not None:
-        return "revoked"
-    if tok.expires_at is not None and tok.expires_at <= utcnow():
-        return "expired"
-    return "active"
-
-
-def _user_from_bearer(db: Session, raw: str) -> User:
-    # one query for the token and its user (every scripted request pays for it)
-    row = db.execute(select(ApiToken, User).join(User, User.id == ApiToken.user_id)
-                     .where(ApiToken.token_hash == _sha256(raw))).first()
-    if row is None:
-        raise Problem(401, "the bearer token is not valid", headers={"WWW-Authenticate": "Bearer"})
-    tok, user = row
-    state = token_state(tok)
-    if state != "active":
-        raise Problem(401, f"the bearer token is {state}", headers={"WWW-Authenticate": "Bearer"})
-    if not user.active:
-        raise Problem(401, "the token's user is disabled", headers={"WWW-Authenticate": "Bearer"})
-    now = utcnow()
-    if tok.last_used_at is None or (now - tok.last_used_at).total_seconds() > 60:
-        tok.last_used_at = now
-        db.commit()
-    return user
-
-
-# --- browser sessions -------------------------------------------------------------------------
-
-def start_session(db: Session, user: User) -> tuple[str, str]:
-    """Create a browser session; returns (cookie value, csrf token)."""
-    raw = secrets.token_urlsafe(32)
-    csrf = secrets.token_urlsafe(24)
-    hours = get_settings().session_hours
-    db.add(WebSession(user_id=user.id, session_hash=_sha256(raw), csrf_token=csrf,
-                      expires_at=utcnow() + dt.timedelta(hours=hours)))
-    db.flush()
-    return raw, csrf
-
-
-def end_session(db: Session, raw: str) -> None:
-    ws = db.scalar(select(WebSession).where(WebSession.session_hash == _sha256(raw)))
-    if ws is not None:
-        db.delete(ws)
-
-
-def session_for_cookie(db: Session, raw: str | None) -> WebSession | None:
-    if not raw:
-        return None
-    ws = db.scalar(select(WebSession).where(WebSession.session_hash == _sha256(raw)))
-    if ws is None or ws.expires_at <= utcnow():
-        return None
-    return ws
-
+# --- cookies ---------------------------------------------------------------------------------
 
 def set_session_cookies(response, raw: str, csrf: str) -> None:
     s = get_settings()
@@ -332,6 +122,13 @@ def current_user(request: Request, db: SessionDep,
         release_connection(db)
 
 
+def _user_from_bearer(db: Session, raw: str) -> User:
+    try:
+        return user_for_token(db, raw)
+    except NotAuthenticated as exc:
+        raise Problem(401, exc.detail, headers={"WWW-Authenticate": "Bearer"}) from None
+
+
 def _authenticate(request: Request, db: Session, sent_csrf: str | None) -> User:
     auth = request.headers.get("authorization")
     if auth:
@@ -349,8 +146,8 @@ def _authenticate(request: Request, db: Session, sent_csrf: str | None) -> User:
     if request.method not in SAFE_METHODS:
         if not sent_csrf or not hmac.compare_digest(sent_csrf, ws.csrf_token):
             raise Problem(403, "missing or wrong CSRF token (send the X-CSRF-Token header or a csrf_token field)")
-    user = db.get(User, ws.user_id)
-    if user is None or not user.active:
+    user = session_user(db, ws)
+    if user is None:
         raise Problem(401, "this account is disabled")
     request.state.auth = "session"
     request.state.user = user
@@ -385,8 +182,5 @@ Admin = Annotated[User, require_role("admin")]
 
 def audit(db: Session, user: User | None, action: str, entity: str = "", entity_id: Any = "",
           detail: dict[str, Any] | None = None, request: Request | None = None) -> None:
-    ip = ""
-    if request is not None and request.client is not None:
-        ip = request.client.host
-    db.add(AuditEvent(user_id=user.id if user else None, actor=user.email if user else "system",
-                      action=action, entity=entity, entity_id=str(entity_id), detail=detail or {}, ip=ip))
+    """An audit row for a request (``backend.services.users.record`` with the client's address)."""
+    record(db, user, action, entity, entity_id, detail, client_ip(request))

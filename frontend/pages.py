@@ -201,17 +201,18 @@ def login_submit(request: Request, db: SessionDep, email: Annotated[str, Form(ma
     if not login_csrf or not cookie or not hmac.compare_digest(login_csrf, cookie):
         return _login_form(request, status_code=403, next=safe_next(next), email=email.strip().lower(),
                            error="The login form had expired or came from another site; please log in again.")
-    try:
-        user = check_login(db, request, email, password, via="dashboard")
-    except Problem as exc:
-        text = "Wrong e-mail or password." if exc.status == 401 else f"Too many failed logins: {exc.detail}."
-        return _login_form(request, status_code=exc.status, headers=exc.headers, next=safe_next(next), error=text,
+    from backend.auth import client_ip, refused
+    from backend.services.users import NotAuthenticated, log_in
+
+    try:  # the API's login (backend.services.users.log_in), answered with the form
+        done = log_in(db, email, password, ip=client_ip(request), via="dashboard")
+    except NotAuthenticated as exc:
+        p = refused(exc)
+        text = "Wrong e-mail or password." if p.status == 401 else f"Too many failed logins: {p.detail}."
+        return _login_form(request, status_code=p.status, headers=p.headers, next=safe_next(next), error=text,
                            email=email.strip().lower())
-    raw, csrf = start_session(db, user)
-    audit(db, user, "login", "user", user.id, {"via": "dashboard"}, request)
-    db.commit()
     resp = RedirectResponse(safe_next(next), status_code=303)
-    set_session_cookies(resp, raw, csrf)
+    set_session_cookies(resp, done.cookie, done.csrf)
     return resp
 
 
