@@ -9,26 +9,26 @@ from typing import Annotated, Literal
 from fastapi import APIRouter, Depends, Header, Query, Request
 from fastapi.encoders import jsonable_encoder
 from fastapi.responses import JSONResponse, StreamingResponse
-from sqlalchemy import select
 
-from backend.auth import (SESSION_COOKIE, CurrentUser, SessionDep, Viewer, _authenticate, audit, role_at_least,
-                          sent_csrf_token)
-from backend.db.models import Job, JobLog
-from backend.db.session import session_scope
-from backend.errors import Problem, not_found
-from backend.routers.common import IdPath, IdQuery, LimitQ, OffsetQ, ReleasingRoute, paginate
+from backend.auth import (
+    SESSION_COOKIE,
+    CurrentUser,
+    SessionDep,
+    Viewer,
+    _authenticate,
+    audit,
+    client_ip,
+    role_at_least,
+    sent_csrf_token,
+)
+from backend.errors import Problem
+from backend.routers.common import IdPath, IdQuery, LimitQ, OffsetQ, ReleasingRoute
 from backend.schemas import JobKindOut, JobOut, JobSubmit, LogOut, Page
 from backend.services import jobs as job_service
+from backend.services.jobs import TERMINAL
 from workers.registry import get_kind
 
 router = APIRouter(route_class=ReleasingRoute, tags=["jobs"])
-
-
-def _get_job(db, job_id: int) -> Job:
-    job = db.get(Job, job_id)
-    if job is None:
-        raise not_found("job", job_id)
-    return job
 
 
 @router.get("/jobs/kinds", response_model=list[JobKindOut], summary="Job kinds and their parameter schemas")
@@ -76,65 +76,34 @@ def list_jobs(db: SessionDep, _u: Viewer, limit: LimitQ = 50, offset: OffsetQ = 
               kind: Annotated[str | None, Query(max_length=32)] = None,
               parent_id: IdQuery = None,
               top_level: bool = False):
-    stmt = select(Job).order_by(Job.id.desc())
-    if status:
-        stmt = stmt.where(Job.status == status)
-    if kind:
-        stmt = stmt.where(Job.kind == kind)
-    if parent_id is not None:
-        stmt = stmt.where(Job.parent_id == parent_id)
-    if top_level:
-        stmt = stmt.where(Job.parent_id.is_(None))
-    items, total = paginate(db, stmt, limit, offset)
-    return {"items": [job_service.job_document(db, j, with_result=False) for j in items],
-            "total": total, "limit": limit, "offset": offset}
+    return job_service.list_jobs(db, limit, offset, status=status, kind=kind, parent_id=parent_id,
+                                 top_level=top_level)
 
 
 @router.get("/jobs/{job_id}", response_model=JobOut, summary="One job, with its result")
 def read_job(job_id: IdPath, db: SessionDep, user: Viewer):
     # a failed job's traceback is for admins (and the log); everyone sees its reason
-    return job_service.job_document(db, _get_job(db, job_id), show_detail=role_at_least(user.role, "admin"))
+    return job_service.job_document(db, job_service.get_job(db, job_id), show_detail=role_at_least(user.role, "admin"))
 
 
 @router.post("/jobs/{job_id}/cancel", response_model=JobOut, summary="Cancel a queued or running job")
 def cancel_job(job_id: IdPath, request: Request, db: SessionDep, user: CurrentUser):
-    job = _get_job(db, job_id)
-    if job.submitted_by != user.id and not role_at_least(user.role, "researcher"):
-        raise Problem(403, "only the submitter, a researcher or an admin may cancel this job")
-    job = job_service.cancel(db, job)
-    audit(db, user, "cancel", "job", job.id, {}, request)
-    db.commit()
+    job = job_service.cancel_by(db, job_id, user, ip=client_ip(request))  # Forbidden → 403
     return job_service.job_document(db, job)
 
 
 @router.get("/jobs/{job_id}/log", response_model=LogOut, summary="Log lines after line number `since`")
 def read_log(job_id: IdPath, db: SessionDep, _u: Viewer, since: Annotated[int, Query(ge=0, le=2_147_483_647)] = 0,
              limit: Annotated[int, Query(ge=1, le=5000)] = 1000):
-    _get_job(db, job_id)
-    rows = list(db.scalars(select(JobLog).where(JobLog.job_id == job_id, JobLog.seq > since)
-                           .order_by(JobLog.seq).limit(limit)))
-    nxt = rows[-1].seq if rows else since
-    return {"job_id": job_id, "since": since, "next": nxt,
-            "lines": [{"seq": r.seq, "at": r.at, "line": r.line} for r in rows]}
+    return job_service.log_page(db, job_id, since, limit)
 
 
 @router.get("/jobs/{job_id}/events", summary="Server-sent events: progress, log lines, the end state",
             response_class=StreamingResponse, responses={200: {"content": {"text/event-stream": {}}}})
 async def job_events(job_id: IdPath, request: Request, _u: Viewer,
                      interval_s: Annotated[float, Query(ge=0.1, le=10)] = 0.5):
-    def exists() -> None:  # database work stays off the event loop
-        with session_scope() as s:
-            _get_job(s, job_id)
-
-    await asyncio.to_thread(exists)
-
-    def snapshot(since: int):
-        with session_scope() as s:
-            job = s.get(Job, job_id)
-            doc = job_service.job_document(s, job, with_result=False)
-            logs = list(s.scalars(select(JobLog).where(JobLog.job_id == job_id, JobLog.seq > since)
-                                  .order_by(JobLog.seq).limit(500)))
-            return doc, [(r.seq, r.line) for r in logs]
+    # database work stays off the event loop
+    await asyncio.to_thread(job_service.job_exists, job_id)
 
     async def stream():
         since = 0
@@ -142,7 +111,7 @@ async def job_events(job_id: IdPath, request: Request, _u: Viewer,
         while True:
             if await request.is_disconnected():
                 return
-            doc, lines = await asyncio.to_thread(snapshot, since)
+            doc, lines = await asyncio.to_thread(job_service.event_snapshot, job_id, since)
             for seq, line in lines:
                 since = seq
                 yield f"event: log\nid: {seq}\ndata: {json.dumps({'seq': seq, 'line': line})}\n\n"

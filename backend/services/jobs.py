@@ -3,19 +3,33 @@
 from __future__ import annotations
 
 import uuid
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from typing import Any
 
 from pydantic import ValidationError
 from sqlalchemy import func, select, update
+from sqlalchemy import inspect as sa_inspect
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from backend.db.models import TERMINAL, Job, utcnow
-from backend.services.errors import Invalid, TooManyQueued, Unavailable, scrub_paths
+from backend.db.models import TERMINAL, Job, JobLog, utcnow
+from backend.db.session import session_scope
+from backend.services.common import page
+from backend.services.errors import (
+    Forbidden,
+    Invalid,
+    NotFound,
+    TooManyQueued,
+    Unavailable,
+    scrub_paths,
+)
+from backend.services.users import record, role_at_least
 from backend.settings import get_settings
 from workers.registry import KINDS, get_kind
 
+__all__ = ["TERMINAL", "validate_params", "create_job", "submit", "cancel", "cancel_by", "get_job", "list_jobs",
+           "log_page", "job_exists", "event_snapshot", "children_ids", "job_documents", "job_document",
+           "kinds_document"]
 
 
 def validate_params(kind_name: str, params: dict[str, Any] | None):
@@ -133,11 +147,39 @@ def _descendants(db: Session, job_id: int) -> list[int]:
     return out
 
 
+def children_ids(db: Session, jobs: Iterable[Job]) -> dict[int, list[int]]:
+    """Each job's children's ids, in order: from ``Job.children`` where that was loaded (``selectinload``),
+    else all the others' in one query."""
+    out: dict[int, list[int]] = {}
+    ask: list[int] = []
+    for job in jobs:
+        if "children" in sa_inspect(job).unloaded:
+            ask.append(job.id)
+            out[job.id] = []
+        else:
+            out[job.id] = [c.id for c in job.children]
+    if ask:
+        for parent_id, child_id in db.execute(select(Job.parent_id, Job.id).where(Job.parent_id.in_(ask))
+                                              .order_by(Job.id)):
+            out[parent_id].append(child_id)
+    return out
+
+
+def job_documents(db: Session, jobs: Iterable[Job], *, with_result: bool = True,
+                  show_detail: bool = False) -> list[dict[str, Any]]:
+    """``job_document`` of each job, their children looked up in one query."""
+    jobs = list(jobs)
+    kids = children_ids(db, jobs)
+    return [job_document(db, j, with_result=with_result, show_detail=show_detail, children=kids[j.id]) for j in jobs]
+
+
 def job_document(db: Session, job: Job, *, with_result: bool = True, new: bool = False,
-                 show_detail: bool = False) -> dict[str, Any]:
-    """The job as the API shows it; ``new``: just submitted (no children to look up). A failure's
+                 show_detail: bool = False, children: list[int] | None = None) -> dict[str, Any]:
+    """The job as the API shows it; ``new``: just submitted (no children to look up); ``children``:
+    its children's ids where the caller has them (``job_documents`` for a list). A failure's
     ``detail`` (its traceback) is shown only with ``show_detail`` (admins); the reason to all."""
-    children = [] if new else list(db.scalars(select(Job.id).where(Job.parent_id == job.id).order_by(Job.id)))
+    if children is None:
+        children = [] if new else children_ids(db, [job])[job.id]
     doc = {
         "id": job.id,
         "kind": job.kind,
@@ -164,3 +206,67 @@ def job_document(db: Session, job: Job, *, with_result: bool = True, new: bool =
 def kinds_document() -> list[dict[str, Any]]:
     return [{"kind": k.name, "queue": k.queue, "min_role": k.min_role, "description": k.description,
              "params_schema": k.params.model_json_schema()} for k in KINDS.values()]
+
+
+# --- reading and cancelling, for the API and the CLI -------------------------------------------------
+
+def get_job(db: Session, job_id: int) -> Job:
+    job = db.get(Job, job_id)
+    if job is None:
+        raise NotFound("job", job_id)
+    return job
+
+
+def list_jobs(db: Session, limit: int, offset: int, *, status: str | None = None, kind: str | None = None,
+              parent_id: int | None = None, top_level: bool = False) -> dict[str, Any]:
+    """Jobs, newest first, filtered, as a page of documents without results."""
+    stmt = select(Job).order_by(Job.id.desc())
+    if status:
+        stmt = stmt.where(Job.status == status)
+    if kind:
+        stmt = stmt.where(Job.kind == kind)
+    if parent_id is not None:
+        stmt = stmt.where(Job.parent_id == parent_id)
+    if top_level:
+        stmt = stmt.where(Job.parent_id.is_(None))
+    return page(db, stmt, limit, offset, lambda items: job_documents(db, items, with_result=False))
+
+
+def cancel_by(db: Session, job_id: int, user, *, ip: str = "") -> Job:
+    """``user`` cancels a job: its submitter, a researcher or an admin may (``Forbidden`` otherwise). Audited."""
+    job = get_job(db, job_id)
+    if job.submitted_by != user.id and not role_at_least(user.role, "researcher"):
+        raise Forbidden("only the submitter, a researcher or an admin may cancel this job")
+    job = cancel(db, job)
+    record(db, user, "cancel", "job", job.id, {}, ip)
+    db.commit()
+    return job
+
+
+def _log_lines(db: Session, job_id: int, since: int, limit: int) -> list[JobLog]:
+    return list(db.scalars(select(JobLog).where(JobLog.job_id == job_id, JobLog.seq > since)
+                           .order_by(JobLog.seq).limit(limit)))
+
+
+def log_page(db: Session, job_id: int, since: int = 0, limit: int = 1000) -> dict[str, Any]:
+    """A job's log lines after line number ``since`` (``NotFound`` for no such job)."""
+    get_job(db, job_id)
+    rows = _log_lines(db, job_id, since, limit)
+    nxt = rows[-1].seq if rows else since
+    return {"job_id": job_id, "since": since, "next": nxt,
+            "lines": [{"seq": r.seq, "at": r.at, "line": r.line} for r in rows]}
+
+
+def job_exists(job_id: int) -> None:
+    """``NotFound`` unless the job exists (in a session of its own: for a live event stream)."""
+    with session_scope() as s:
+        get_job(s, job_id)
+
+
+def event_snapshot(job_id: int, since: int, limit: int = 500) -> tuple[dict[str, Any], list[tuple[int, str]]]:
+    """The job's document (without its result) and its log lines after ``since``, read in a session
+    of its own (an event stream holds no connection between its polls)."""
+    with session_scope() as s:
+        job = get_job(s, job_id)
+        doc = job_document(s, job, with_result=False)
+        return doc, [(r.seq, r.line) for r in _log_lines(s, job_id, since, limit)]
