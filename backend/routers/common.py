@@ -12,7 +12,7 @@ from typing import Annotated, Any
 from fastapi import Path, Query
 from fastapi.routing import APIRoute
 
-from backend.services.common import paginate, release_sessions  # noqa: F401  (paginate: the routers still use it here)
+from backend.services.common import release_sessions
 
 MAX_ID = 2_147_483_647  # ids are 32-bit on every backend
 IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]

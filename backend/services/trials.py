@@ -9,6 +9,7 @@ what was written: no row, no file.
 from __future__ import annotations
 
 import hashlib
+import json
 import math
 import re
 import shutil
@@ -20,13 +21,31 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, BinaryIO
 
+from sqlalchemy import inspect as sa_inspect
 from sqlalchemy import select
-from sqlalchemy.orm import Session
+from sqlalchemy.orm import Session, selectinload
 
 from backend.db.models import Job, Prosthesis, Subject, Trial, TrialFile, TrialStream
-from backend.services.errors import Invalid, StorageFull, TooLarge, Unavailable, UnsupportedFormat
-from backend.services.streams import recording_meta, store_streams
-from backend.storage import CHUNK, ArtifactStore, StorageError
+from backend.services.common import Missing, page
+from backend.services.errors import (
+    Conflict,
+    Forbidden,
+    Invalid,
+    NotFound,
+    StorageFull,
+    TooLarge,
+    Unavailable,
+    UnsupportedFormat,
+)
+from backend.services.streams import (
+    export_stream,
+    recording_meta,
+    store_streams,
+    stream_from_parquet,
+)
+from backend.services.users import record
+from backend.settings import get_settings
+from backend.storage import CHUNK, ArtifactStore, StorageError, get_store
 from gse.errors import GaitDataError, UnsupportedFormatError
 from gse.recording import Recording
 
@@ -215,10 +234,40 @@ def delete_trial_artifacts(store: ArtifactStore, prefix: str) -> None:
         store.delete_prefix(prefix)
 
 
+# --- describing trials ------------------------------------------------------------------------------
+
+_DOCUMENT_RELATIONS = ("files", "streams", "subject", "prosthesis")
+
+
+def _with_relations():
+    return (selectinload(Trial.files), selectinload(Trial.streams), selectinload(Trial.subject),
+            selectinload(Trial.prosthesis))
+
+
+def _load_relations(db: Session, trials: list[Trial]) -> None:
+    """Load what a document shows of the trials and was not loaded yet, one query per relation for
+    them all (instead of one per trial)."""
+    need = [t.id for t in trials if t.id is not None
+            and any(r in sa_inspect(t).unloaded for r in _DOCUMENT_RELATIONS)]
+    if need:
+        db.scalars(select(Trial).where(Trial.id.in_(need)).options(*_with_relations())).all()
+
+
+def trial_documents(db: Session, trials: Iterable[Trial]) -> list[dict[str, Any]]:
+    """Each trial as the API shows it; their analyses' states and whatever relations were not loaded
+    are looked up once for all of them."""
+    trials = list(trials)
+    _load_relations(db, trials)
+    job_ids = {t.analysis_job_id for t in trials if t.analysis_job_id is not None}
+    statuses = dict(db.execute(select(Job.id, Job.status).where(Job.id.in_(job_ids))).all()) if job_ids else {}
+    return [_document(t, statuses.get(t.analysis_job_id)) for t in trials]
+
+
 def trial_document(db: Session, trial: Trial) -> dict[str, Any]:
-    status = None
-    if trial.analysis_job_id is not None:
-        status = db.scalar(select(Job.status).where(Job.id == trial.analysis_job_id))
+    return trial_documents(db, [trial])[0]
+
+
+def _document(trial: Trial, status: str | None) -> dict[str, Any]:
     return {
         "id": trial.id,
         "subject_id": trial.subject_id,
@@ -242,3 +291,145 @@ def trial_document(db: Session, trial: Trial) -> dict[str, Any]:
                         for e in (trial.meta or {}).get("file_events") or []],
         "created_at": trial.created_at,
     }
+
+
+# --- the API's trials: reading, uploading, exporting, deleting, analysing -----------------------------
+
+def get_trial(db: Session, trial_id: int) -> Trial:
+    """A trial with what its document shows loaded; ``NotFound`` when there is none."""
+    t = db.scalar(select(Trial).where(Trial.id == trial_id).options(*_with_relations()))
+    if t is None:
+        raise NotFound("trial", trial_id)
+    return t
+
+
+def list_trials(db: Session, limit: int, offset: int, *, subject_id: int | None = None, prosthesis: str | None = None,
+                source: str | None = None, controller: str | None = None, speed_mps: float | None = None,
+                benchmark_id: int | None = None) -> dict[str, Any]:
+    """Trials, newest first, filtered, as a page of documents."""
+    stmt = select(Trial).options(*_with_relations()).order_by(Trial.id.desc())
+    if subject_id is not None:
+        stmt = stmt.where(Trial.subject_id == subject_id)
+    if prosthesis:
+        stmt = stmt.join(Prosthesis, Prosthesis.id == Trial.prosthesis_id).where(Prosthesis.slug == prosthesis)
+    if source:
+        stmt = stmt.where(Trial.source == source)
+    if controller:
+        stmt = stmt.where(Trial.controller == controller)
+    if speed_mps is not None:
+        stmt = stmt.where(Trial.speed_mps.between(speed_mps - 1e-6, speed_mps + 1e-6))
+    if benchmark_id is not None:
+        stmt = stmt.where(Trial.benchmark_id == benchmark_id)
+    return page(db, stmt, limit, offset, lambda items: trial_documents(db, items))
+
+
+def start_analysis(db: Session, trial: Trial, user_id: int | None, reference: str | None = None) -> Job | None:
+    """Queue the trial's analysis (its earlier result is cleared); a broker failure is recorded on
+    the job, not raised. Committed."""
+    from backend.services import jobs as job_service
+
+    params = {"trial": trial.id, **({"reference": reference} if reference else {})}
+    try:
+        job, _ = job_service.submit(db, "analyze", params, user_id=user_id)
+    except Unavailable as exc:  # the broker was down: the job was made, and failed saying so
+        job = db.get(Job, exc.job_id) if exc.job_id else None
+    if job is not None:
+        trial.analysis_job_id = job.id
+        trial.analysis = None
+        db.commit()
+    return job
+
+
+def upload_and_analyse(db: Session, *, subject_id: int, parts, speed_mps: float | None, prosthesis_slug: str | None,
+                       notes: str, user, ip: str = "", store: ArtifactStore | None = None) -> dict[str, Any]:
+    """A user's upload (``upload_trial``, within the lab's upload limit), audited and committed, its
+    analysis queued: the new trial's document."""
+    trial = upload_trial(db, store or get_store(), subject_id=subject_id, parts=parts, speed_mps=speed_mps,
+                         prosthesis_slug=prosthesis_slug, notes=notes, user_id=user.id,
+                         limit=get_settings().upload_limit_bytes)
+    record(db, user, "create", "trial", trial.id, {"subject_id": subject_id, "files": [f.name for f in trial.files]},
+           ip)
+    db.commit()
+    start_analysis(db, trial, user.id)
+    db.refresh(trial)
+    return trial_document(db, trial)
+
+
+def delete_trial(db: Session, trial_id: int, user, *, ip: str = "") -> None:
+    """Delete a trial with its files and streams: its uploader or an admin may (``Forbidden``
+    otherwise). Audited; the rows go first (committed), then the files."""
+    t = get_trial(db, trial_id)
+    if user.role != "admin" and t.created_by != user.id:
+        raise Forbidden("only the trial's uploader or an admin may delete it")
+    record(db, user, "delete", "trial", t.id, {"subject_id": t.subject_id}, ip)
+    prefix = t.store_prefix
+    db.delete(t)
+    db.commit()
+    delete_trial_artifacts(get_store(), prefix)
+
+
+def file_for_export(db: Session, trial_id: int, name: str, user, *, ip: str = "") -> TrialFile:
+    """The original file a user downloads (its ``key`` in the store), the export audited and
+    committed; ``NotFound`` for no such trial or file."""
+    f = db.scalar(select(TrialFile).where(TrialFile.trial_id == trial_id, TrialFile.name == name))
+    if f is None:
+        get_trial(db, trial_id)
+        raise NotFound("file", name)
+    record(db, user, "export", "trial_file", f"{trial_id}/{name}", {"sha256": f.sha256}, ip)
+    db.commit()
+    return f
+
+
+def export_trial_stream(db: Session, trial_id: int, name: str, fmt: str, user, *,
+                        ip: str = "") -> tuple[bytes, str]:
+    """A stored stream as ``fmt`` (csv, parquet, json): (body, media type); the export audited and
+    committed; ``NotFound`` for no such trial or stream."""
+    row = db.scalar(select(TrialStream).where(TrialStream.trial_id == trial_id, TrialStream.name == name))
+    if row is None:
+        get_trial(db, trial_id)
+        raise NotFound("stream", name)
+    stream = stream_from_parquet(get_store().read_bytes(row.key))
+    body, media = export_stream(stream, fmt)
+    record(db, user, "export", "trial_stream", f"{trial_id}/{name}", {"format": fmt}, ip)
+    db.commit()
+    return body, media
+
+
+def reanalyse(db: Session, trial_id: int, user_id: int | None, reference: str | None = None) -> Job | None:
+    """Run a trial's analysis again, against ``reference`` when given (``Invalid`` when unknown)."""
+    t = get_trial(db, trial_id)
+    if reference:
+        from backend.services.references import check_reference_id
+
+        check_reference_id(db, reference)
+    return start_analysis(db, t, user_id, reference)
+
+
+def analysis_pending(db: Session, t: Trial) -> dict[str, Any] | None:
+    """None when the trial's analysis is there; ``{"job_id", "status"}`` while it is queued or running.
+    ``Conflict`` when it was never run or did not run, ``Invalid`` ("Analysis Failed") when it failed."""
+    if t.analysis is not None:
+        return None
+    if t.analysis_job_id is None:
+        raise Conflict(f"trial {t.id} has not been analysed; POST /api/v1/trials/{t.id}/analyze")
+    job = db.get(Job, t.analysis_job_id)
+    if job is None or job.status == "cancelled":
+        raise Conflict(f"trial {t.id}'s analysis did not run; POST /api/v1/trials/{t.id}/analyze")
+    if job.status == "failed":
+        raise Invalid(f"the analysis of trial {t.id} failed: {job.error_reason}", title="Analysis Failed")
+    return {"job_id": job.id, "status": job.status}
+
+
+def cycle_band(t: Trial, stream: str, side: str) -> dict[str, Any]:
+    """The mean ± SD band of ``stream`` over the trial's gait cycles on ``side`` (``Missing`` when the
+    trial has no curves, or none of that quantity and side)."""
+    key = f"{t.store_prefix}/cycles.json"
+    store = get_store()
+    if not store.exists(key):
+        raise Missing(f"trial {t.id} has no cycle curves")
+    bands = json.loads(store.read_bytes(key))
+    band = bands.get(stream, {}).get(side)
+    if band is None:
+        have = ", ".join(f"{q}/{s}" for q, sides in bands.items() for s in sides) or "none"
+        raise Missing(f"trial {t.id} has no {stream} cycles for the {side} side (has: {have})")
+    return {"stream": stream, "side": side, **band}

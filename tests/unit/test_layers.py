@@ -21,7 +21,7 @@ DATABASE = ("sqlalchemy", "backend.db.models", "backend.db.session")
 DATABASE_HOMES = ("backend/services/", "backend/db/", "migrations/")
 DATABASE_DEBT: set[str] = {
     "backend/cli.py",
-    "backend/routers/trials.py", "frontend/cache.py", "frontend/data.py", "frontend/manage.py",
+    "frontend/cache.py", "frontend/data.py", "frontend/manage.py",
     "frontend/models_view.py", "frontend/pages.py", "frontend/panels.py", "frontend/session.py",
     "frontend/viewer/pool.py", "frontend/viewer/proxy.py", "workers/kinds/analyze.py", "workers/kinds/importer.py",
     "workers/kinds/osl.py", "workers/kinds/simulate.py", "workers/kinds/study.py", "workers/lifecycle.py",
