@@ -173,7 +173,7 @@ def _connect_host(host: str) -> str:
 
 
 def _seed_quietly() -> None:
-    from backend.db.session import session_scope
+    from backend.services.common import session_scope
     from backend.services.seed import seed_prostheses
 
     with session_scope() as db:
@@ -184,18 +184,15 @@ def _prepare_demo(s, url: str) -> list[str]:
     """Seed, create the demo admin (password printed once and kept in demo-login.txt) and a token."""
     import secrets
 
-    from sqlalchemy import select
-
-    from backend.auth import create_user, issue_token
-    from backend.db.models import User
-    from backend.db.session import session_scope
+    from backend.services.common import session_scope
     from backend.services.seed import seed_all
+    from backend.services.users import create_user, get_user_by_email, issue_token
 
     login_file = s.data_dir / "demo-login.txt"
     email = "admin@gse.lab"
     with session_scope() as db:
         seed_all(db)
-        user = db.scalar(select(User).where(User.email == email))
+        user = get_user_by_email(db, email)
         if user is None:
             password = secrets.token_urlsafe(12)
             user = create_user(db, email, "admin", password)
@@ -278,7 +275,7 @@ def db_downgrade(revision: Annotated[str, typer.Argument(help="target revision, 
 def db_seed():
     """Add the prosthesis catalogue and Table III's demo subjects (idempotent)."""
     from backend.db import migrate
-    from backend.db.session import session_scope
+    from backend.services.common import session_scope
     from backend.services.seed import seed_all
 
     migrate.upgrade()
@@ -291,12 +288,10 @@ def db_seed():
 def db_backup(path: Annotated[Path, typer.Argument(help="the backup file to write (a tar)")]):
     """Back up every row and every artifact into one file (restorable onto SQLite or PostgreSQL)."""
     from backend.db import migrate
-    from backend.db.session import get_engine
-    from backend.services.backup import backup
-    from backend.storage import get_store
+    from backend.services.backup import backup_lab
 
     migrate.upgrade()
-    manifest = backup(get_engine(), get_store(), path)
+    manifest = backup_lab(path)
     rows = sum(manifest["tables"].values())
     out.print(f"wrote {path}: {rows} rows in {len(manifest['tables'])} tables, {len(manifest['artifacts'])} artifacts")
 
@@ -305,15 +300,12 @@ def db_backup(path: Annotated[Path, typer.Argument(help="the backup file to writ
 def db_restore(path: Annotated[Path, typer.Argument(help="a file written by `gse db backup`")],
                wipe: Annotated[bool, typer.Option("--wipe", help="replace whatever this lab holds")] = False):
     """Restore a backup into this (empty) lab."""
-    from backend.db.session import get_engine
-    from backend.services.backup import BackupError, restore
-    from backend.settings import get_settings
-    from backend.storage import get_store
+    from backend.services.backup import BackupError, restore_lab
 
     if not path.is_file():
         _fail(f"{path}: no such file", EXIT_USAGE)
     try:
-        manifest = restore(get_engine(), get_store(), path, get_settings().database_url, wipe=wipe)
+        manifest = restore_lab(path, wipe=wipe)
     except BackupError as exc:
         _fail(str(exc))
     out.print(f"restored {sum(manifest['tables'].values())} rows and {len(manifest['artifacts'])} artifacts "
@@ -334,23 +326,22 @@ def _cli_audit(db, action: str, entity: str, entity_id, detail: dict) -> None:
     """An audit row for a change made from the command line, naming the operator's OS account."""
     import getpass
 
-    from backend.db.models import AuditEvent
+    from backend.services.users import record
 
     try:
         who = getpass.getuser()
     except Exception:
         who = "unknown"
-    db.add(AuditEvent(user_id=None, actor=f"cli:{who}", action=action, entity=entity, entity_id=str(entity_id),
-                      detail={**detail, "via": "cli"}, ip=""))
+    record(db, None, action, entity, entity_id, {**detail, "via": "cli"}, actor=f"cli:{who}")
 
 
 @user_app.command("create")
 def user_create(email: str, role: Annotated[str, typer.Option(help="viewer|clinician|researcher|admin")] = "viewer"):
     """Create a user; the password is read from stdin when it is not a terminal."""
-    from backend.auth import create_user
     from backend.db import migrate
-    from backend.db.session import session_scope
+    from backend.services.common import session_scope
     from backend.services.errors import DomainError
+    from backend.services.users import create_user
 
     migrate.upgrade()
     password = _read_password()
@@ -367,24 +358,21 @@ def user_create(email: str, role: Annotated[str, typer.Option(help="viewer|clini
 def user_password(email: str):
     """Set a user's password (an operator's reset); ends their browser sessions. The password is
     read from stdin when it is not a terminal."""
-    from sqlalchemy import select
-
-    from backend.auth import audit, set_password
     from backend.db import migrate
-    from backend.db.models import User
-    from backend.db.session import session_scope
+    from backend.services.common import session_scope
     from backend.services.errors import DomainError
+    from backend.services.users import get_user_by_email, record, set_password
 
     migrate.upgrade()
     password = _read_password()
     email = email.strip().lower()
     try:
         with session_scope() as db:
-            user = db.scalar(select(User).where(User.email == email))
+            user = get_user_by_email(db, email)
             if user is None:
                 _fail(f"no user {email}", EXIT_USAGE)
             ended = set_password(db, user, password)
-            audit(db, None, "update", "user", user.id, {"password": "reset", "sessions_ended": ended, "via": "cli"})
+            record(db, None, "update", "user", user.id, {"password": "reset", "sessions_ended": ended, "via": "cli"})
             out.print(f"password of {user.email} set; {ended} browser session(s) ended")
     except DomainError as exc:
         _fail(str(exc), EXIT_USAGE)
@@ -393,14 +381,11 @@ def user_password(email: str):
 @user_app.command("list")
 def user_list(as_json: Annotated[bool, typer.Option("--json")] = False):
     """List users."""
-    from sqlalchemy import select
-
-    from backend.db.models import User
-    from backend.db.session import session_scope
+    from backend.services.common import session_scope
+    from backend.services.users import all_users
 
     with session_scope() as db:
-        rows = [{"id": u.id, "email": u.email, "role": u.role, "active": u.active}
-                for u in db.scalars(select(User).order_by(User.id))]
+        rows = [{"id": u.id, "email": u.email, "role": u.role, "active": u.active} for u in all_users(db)]
     if as_json:
         return _print_json(rows)
     t = Table("id", "email", "role", "active")
@@ -413,14 +398,11 @@ def user_list(as_json: Annotated[bool, typer.Option("--json")] = False):
 def token_create(email: str, expires_days: Annotated[Optional[float], typer.Option(help="days until it expires")] = None,
                  name: Annotated[str, typer.Option(help="a label")] = "cli"):
     """Create a bearer token for a user; the token is printed on the last line, once."""
-    from sqlalchemy import select
-
-    from backend.auth import issue_token
-    from backend.db.models import User
-    from backend.db.session import session_scope
+    from backend.services.common import session_scope
+    from backend.services.users import get_user_by_email, issue_token
 
     with session_scope() as db:
-        user = db.scalar(select(User).where(User.email == email.strip().lower()))
+        user = get_user_by_email(db, email)
         if user is None:
             _fail(f"no user {email}", EXIT_USAGE)
         tok, raw = issue_token(db, user, name, expires_days)
@@ -432,16 +414,13 @@ def token_create(email: str, expires_days: Annotated[Optional[float], typer.Opti
 @token_app.command("list")
 def token_list(as_json: Annotated[bool, typer.Option("--json")] = False):
     """List tokens (never their values)."""
-    from sqlalchemy import select
-
-    from backend.auth import token_state
-    from backend.db.models import ApiToken
-    from backend.db.session import session_scope
+    from backend.services.common import session_scope
+    from backend.services.users import all_tokens, token_state
 
     with session_scope() as db:
         rows = [{"id": t.id, "user": t.user.email, "name": t.name, "prefix": t.prefix, "state": token_state(t),
                  "expires_at": t.expires_at.isoformat() if t.expires_at else None}
-                for t in db.scalars(select(ApiToken).order_by(ApiToken.id))]
+                for t in all_tokens(db)]
     if as_json:
         return _print_json(rows)
     t = Table("id", "user", "name", "prefix", "state", "expires")
@@ -453,15 +432,12 @@ def token_list(as_json: Annotated[bool, typer.Option("--json")] = False):
 @token_app.command("revoke")
 def token_revoke(token_id: int):
     """Revoke a token by id."""
-    from backend.db.models import ApiToken, utcnow
-    from backend.db.session import session_scope
+    from backend.services.common import session_scope
+    from backend.services.users import revoke_token_by_id
 
     with session_scope() as db:
-        tok = db.get(ApiToken, token_id)
-        if tok is None:
+        if not revoke_token_by_id(db, token_id):
             _fail(f"no token {token_id}", EXIT_USAGE)
-        if tok.revoked_at is None:
-            tok.revoked_at = utcnow()
     out.print(f"token {token_id} revoked")
 
 

@@ -161,3 +161,20 @@ def restore(engine: Engine, store: ArtifactStore, path: str | Path, url: str, *,
         for key in manifest["artifacts"]:
             store.put_stream(key, tar.extractfile(f"artifacts/{key}"))
     return manifest
+
+
+def backup_lab(path: str | Path) -> dict[str, Any]:
+    """``backup`` of this lab (its database and artifact store) into ``path``."""
+    from backend.db.session import get_engine
+    from backend.storage import get_store
+
+    return backup(get_engine(), get_store(), path)
+
+
+def restore_lab(path: str | Path, *, wipe: bool = False) -> dict[str, Any]:
+    """``restore`` of a backup into this lab (its database and artifact store)."""
+    from backend.db.session import get_engine
+    from backend.settings import get_settings
+    from backend.storage import get_store
+
+    return restore(get_engine(), get_store(), path, get_settings().database_url, wipe=wipe)

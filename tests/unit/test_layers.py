@@ -20,7 +20,6 @@ HTTP = ("fastapi", "starlette", "backend.errors", "backend.routers", "backend.ap
 DATABASE = ("sqlalchemy", "backend.db.models", "backend.db.session")
 DATABASE_HOMES = ("backend/services/", "backend/db/", "migrations/")
 DATABASE_DEBT: set[str] = {
-    "backend/cli.py",
     "frontend/cache.py", "frontend/data.py", "frontend/manage.py",
     "frontend/models_view.py", "frontend/pages.py", "frontend/panels.py", "frontend/session.py",
     "frontend/viewer/pool.py", "frontend/viewer/proxy.py", "workers/kinds/analyze.py", "workers/kinds/importer.py",
