@@ -5,7 +5,7 @@ from __future__ import annotations
 import datetime as dt
 from typing import Any, Generic, Literal, TypeVar
 
-from pydantic import BaseModel, ConfigDict, EmailStr, Field, field_validator
+from pydantic import BaseModel, ConfigDict, EmailStr, Field
 
 T = TypeVar("T")
 
@@ -75,22 +75,6 @@ class SubjectOut(SubjectBase):
 
 # --- prostheses --------------------------------------------------------------------------------
 
-def _check_sim(sim: dict[str, Any] | None) -> dict[str, Any] | None:
-    """Each simulation parameter is ``{"value": …, "source": "text"}`` (or a bare value): a source
-    that is not text was stored and then broke the prosthesis page (issue 15)."""
-    for key, entry in (sim or {}).items():
-        if len(key) > 80:
-            raise ValueError(f"{key[:40]}…: a parameter name has at most 80 characters")
-        if isinstance(entry, dict) and "value" in entry:
-            src = entry.get("source", "")
-            if not isinstance(src, str):
-                raise ValueError(f"{key}.source must be text (a paper, a table, or 'assumed: …'), "
-                                 f"not {type(src).__name__}")
-            if len(src) > 2000:
-                raise ValueError(f"{key}.source has more than 2000 characters")
-    return sim
-
-
 class ProsthesisBase(Strict):
     name: str = Field(min_length=1, max_length=120)
     component: Component
@@ -101,13 +85,12 @@ class ProsthesisBase(Strict):
     max_support_kg: float | None = Field(default=None, gt=0, lt=1000)
     manufacturer: str = Field(default="", max_length=200)
     source: str = Field(default="", max_length=2000)
-    sim: dict[str, Any] = Field(default_factory=dict, description="simulation parameters with units and sources")
+    sim: dict[str, Any] = Field(default_factory=dict, description="simulation parameters, each {value, source}; "
+                                "checked against the component's schema (GET /prosthesis-parameters/{component})")
 
 
 class ProsthesisCreate(ProsthesisBase):
     slug: str = Field(min_length=2, max_length=64, pattern=r"^[a-z0-9][a-z0-9-]*$")
-
-    _sim_ok = field_validator("sim")(classmethod(lambda cls, v: _check_sim(v)))
 
 
 class ProsthesisUpdate(Strict):
@@ -121,8 +104,6 @@ class ProsthesisUpdate(Strict):
     manufacturer: str | None = Field(default=None, max_length=200)
     source: str | None = Field(default=None, max_length=2000)
     sim: dict[str, Any] | None = None
-
-    _sim_ok = field_validator("sim")(classmethod(lambda cls, v: _check_sim(v)))
 
 
 class ProsthesisOut(ProsthesisBase):

@@ -119,7 +119,7 @@ async def job_events(job_id: IdPath, request: Request, _u: Viewer,
             if state != last:
                 last = state
                 yield f"event: progress\ndata: {json.dumps(jsonable_encoder(doc))}\n\n"
-            if doc["status"] in job_service.TERMINAL:
+            if doc["status"] in TERMINAL:
                 yield f"event: end\ndata: {json.dumps({'status': doc['status']})}\n\n"
                 return
             await asyncio.sleep(interval_s)

@@ -65,6 +65,15 @@ def create_prosthesis(body: ProsthesisCreate, request: Request, db: SessionDep, 
     return prosthesis_service.create_prosthesis(db, user, body.model_dump(), ip=client_ip(request))  # Conflict → 409
 
 
+@router.get("/prosthesis-parameters/{component}", summary="The simulation parameters a component may have",
+            description="Each parameter's unit, type, physically possible range, and its default with the source "
+                        "(required ones have a default); PATCH/POST /prostheses refuse a `sim` that does not fit.")
+def prosthesis_parameters(component: str, _u: Viewer):
+    from backend.services.prosthesis_params import schema_document
+
+    return {"component": component, "parameters": schema_document(component)}
+
+
 @router.get("/prostheses/{slug}", response_model=ProsthesisOut, summary="One prosthesis by slug")
 def get_prosthesis(slug: str, db: SessionDep, _u: Viewer):
     return prosthesis_service.get_prosthesis(db, slug)

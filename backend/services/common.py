@@ -21,17 +21,9 @@ from backend.db.session import (
     session_factory,
     session_scope,
 )
-from backend.services.errors import DomainError, NotFound
 
 __all__ = ["Session", "session_scope", "request_session", "release_connection", "release_sessions", "paginate",
-           "page", "Missing", "ping_database"]
-
-
-class Missing(NotFound):
-    """A ``NotFound`` whose message is not "<what> <id> does not exist" (a trial's missing curves)."""
-
-    def __init__(self, detail: str, **kw):
-        DomainError.__init__(self, detail, **kw)
+           "page", "ping_database"]
 
 
 # --- sessions -----------------------------------------------------------------------------------

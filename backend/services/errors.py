@@ -48,10 +48,11 @@ class Unsuitable(Invalid):
 
 
 class NotFound(DomainError):
-    """An id or name that names nothing."""
+    """An id or name that names nothing: ``NotFound("trial", 5)`` says "trial 5 does not exist";
+    ``NotFound("trial 5 has no cycle curves")`` says what is missing in its own words."""
 
-    def __init__(self, what: str, ident: Any, **kw):
-        super().__init__(f"{what} {ident!s} does not exist", **kw)
+    def __init__(self, what: str, ident: Any = ..., **kw):
+        super().__init__(what if ident is ... else f"{what} {ident!s} does not exist", **kw)
 
 
 class Conflict(DomainError):

@@ -45,9 +45,14 @@ def list_prostheses(db: Session, limit: int, offset: int, component: str | None 
 
 def create_prosthesis(db: Session, user, fields: dict[str, Any], *, ip: str = "") -> Prosthesis:
     """A new catalogue entry from checked fields (``Conflict`` when the slug is taken); audited, committed."""
+    from backend.services.prosthesis_params import checked_sim
+    from gse.prosthesis.params import complete_sim
+
     slug = fields.get("slug")
     if db.scalar(select(Prosthesis).where(Prosthesis.slug == slug)) is not None:
         raise Conflict(f"a prosthesis with slug {slug} already exists")
+    # typed parameters: what is given is checked; what the component needs and is not given, its default
+    fields = {**fields, "sim": complete_sim(fields["component"], checked_sim(fields["component"], fields.get("sim")))[0]}
     p = Prosthesis(**fields)
     db.add(p)
     try:
@@ -63,10 +68,15 @@ def create_prosthesis(db: Session, user, fields: dict[str, Any], *, ip: str = ""
 def update_prosthesis(db: Session, user, slug: str, changes: dict[str, Any], *, ip: str = "") -> Prosthesis:
     """Change a catalogue entry's checked fields (those of ``PROSTHESIS_NOT_NULL`` may not be emptied);
     audited, committed."""
+    from backend.services.prosthesis_params import checked_sim
+
     p = get_prosthesis(db, slug)
     for k, v in changes.items():
         if v is None and k in PROSTHESIS_NOT_NULL:
             raise Invalid(f"{k} cannot be null", fields=[((k,), "may not be null")])
+    if "sim" in changes or "component" in changes:  # the parameters must fit the (new) component's schema
+        changes = {**changes, "sim": checked_sim(changes.get("component", p.component), changes.get("sim", p.sim))}
+    for k, v in changes.items():
         setattr(p, k, v)
     record(db, user, "update", "prosthesis", p.slug, {"fields": sorted(changes)}, ip)
     db.commit()

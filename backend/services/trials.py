@@ -26,7 +26,7 @@ from sqlalchemy import select
 from sqlalchemy.orm import Session, selectinload
 
 from backend.db.models import Job, Prosthesis, Subject, Trial, TrialFile, TrialStream
-from backend.services.common import Missing, page
+from backend.services.common import page
 from backend.services.errors import (
     Conflict,
     Forbidden,
@@ -422,15 +422,15 @@ def analysis_pending(db: Session, t: Trial) -> dict[str, Any] | None:
 
 
 def cycle_band(t: Trial, stream: str, side: str) -> dict[str, Any]:
-    """The mean ± SD band of ``stream`` over the trial's gait cycles on ``side`` (``Missing`` when the
+    """The mean ± SD band of ``stream`` over the trial's gait cycles on ``side`` (``NotFound`` when the
     trial has no curves, or none of that quantity and side)."""
     key = f"{t.store_prefix}/cycles.json"
     store = get_store()
     if not store.exists(key):
-        raise Missing(f"trial {t.id} has no cycle curves")
+        raise NotFound(f"trial {t.id} has no cycle curves")
     bands = json.loads(store.read_bytes(key))
     band = bands.get(stream, {}).get(side)
     if band is None:
         have = ", ".join(f"{q}/{s}" for q, sides in bands.items() for s in sides) or "none"
-        raise Missing(f"trial {t.id} has no {stream} cycles for the {side} side (has: {have})")
+        raise NotFound(f"trial {t.id} has no {stream} cycles for the {side} side (has: {have})")
     return {"stream": stream, "side": side, **band}

@@ -118,7 +118,7 @@ def _check_value(param: Param, value: Any) -> str | None:
     if param.kind == "bool":
         return None if isinstance(value, bool) else f"must be true or false, not {value!r}"[:200]
     if param.kind == "text":
-        return None if isinstance(value, str) and len(value) <= 200 else "must be text of at most 200 characters"
+        return None if isinstance(value, str) and len(value) <= 500 else "must be text of at most 500 characters"
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         return f"must be a number ({param.unit}), not {value!r}"[:200]
     if not math.isfinite(float(value)):

@@ -69,9 +69,11 @@ def test_prosthesis_create_and_patch_need_researcher(client, users):
     assert client.post("/api/v1/prostheses", json=body, headers=users.h("clinician")).status_code == 403
     assert client.post("/api/v1/prostheses", json=body, headers=users.h("researcher")).status_code == 201
     assert client.post("/api/v1/prostheses", json=body, headers=users.h("researcher")).status_code == 409
-    r = client.patch("/api/v1/prostheses/test-knee", json={"sim": {"k": {"value": 1, "source": "lab"}}},
+    r = client.patch("/api/v1/prostheses/test-knee",
+                     json={"sim": {"flexion_damping_nms_per_rad": {"value": 1, "source": "lab"}}},
                      headers=users.h("researcher"))
-    assert r.json()["sim"]["k"]["value"] == 1
+    assert r.status_code == 200, r.text
+    assert r.json()["sim"]["flexion_damping_nms_per_rad"] == {"value": 1, "source": "lab"}
     assert client.post("/api/v1/prostheses", json={**body, "slug": "Bad Slug"},
                        headers=users.h("researcher")).status_code == 422
     assert client.get("/api/v1/prostheses/nope", headers=users.h("viewer")).status_code == 404
@@ -88,3 +90,31 @@ def test_pagination_and_filters(client, users):
     assert client.get("/api/v1/subjects?limit=501", headers=h).status_code == 422
     amputees = client.get("/api/v1/subjects?group=amputee", headers=h).json()
     assert [s["code"] for s in amputees["items"]] == ["HD"]
+
+
+def test_prosthesis_parameters_are_typed_per_component(client, users):
+    """A new prosthesis gets its component's defaults (with their source) for what it is not given; a
+    change that does not fit the schema is refused naming each key; the schema is published."""
+    h = users.h("researcher")
+    r = client.post("/api/v1/prostheses", headers=h, json={
+        "slug": "lab-hip", "name": "Our hip", "component": "hip",
+        "sim": {"hip_stiffness_nm_per_rad": {"value": 18.0, "source": "bench test 2026-11"}}})
+    assert r.status_code == 201, r.text
+    sim = r.json()["sim"]
+    assert sim["hip_stiffness_nm_per_rad"] == {"value": 18.0, "source": "bench test 2026-11"}
+    assert sim["build_height_m"]["value"] == 0.07 and "default of the component" in sim["build_height_m"]["source"]
+    r = client.patch("/api/v1/prostheses/lab-hip", headers=h, json={"sim": {
+        **sim, "hip_stiffness_nm_per_rad": {"value": -3, "source": "typo"}, "shank_length_m": {"value": 0.4}}})
+    assert r.status_code == 422, r.text
+    locs = {tuple(e["loc"]): e["msg"] for e in r.json()["errors"]}
+    assert "outside the possible range" in locs[("body", "sim", "hip_stiffness_nm_per_rad")]
+    assert "not a parameter of a hip prosthesis" in locs[("body", "sim", "shank_length_m")]
+    assert client.get("/api/v1/prostheses/lab-hip", headers=h).json()["sim"] == sim  # nothing half-written
+    # a component change must bring parameters that fit the new component
+    r = client.patch("/api/v1/prostheses/lab-hip", headers=h, json={"component": "knee"})
+    assert r.status_code == 422 and "not a parameter of a knee prosthesis" in r.text
+    doc = client.get("/api/v1/prosthesis-parameters/foot", headers=users.h("viewer")).json()
+    by_key = {p["key"]: p for p in doc["parameters"]}
+    assert by_key["heel_x_m"]["unit"] == "m" and by_key["heel_x_m"]["minimum"] < 0
+    assert by_key["sole_points"]["type"] == "int" and by_key["mass_kg"]["required"]
+    assert client.get("/api/v1/prosthesis-parameters/wing", headers=users.h("viewer")).status_code == 422

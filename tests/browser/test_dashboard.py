@@ -447,19 +447,23 @@ def test_a_researcher_edits_a_prosthesis_and_its_simulation_parameters(browser, 
     page.click("#sim-save")  # a parameter without a source is refused before anything is sent
     expect(page.locator("#sim-status")).to_contain_text(f"{key}: needs a source")
     row.locator("[name=source]").fill("measured on the bench, 2026")
-    page.fill("#sim-new-key", "shank_length_m")
+    page.fill("#sim-new-key", "shank_length_m")  # not a knee's parameter: refused, named, nothing saved
     page.fill("#sim-new-value", "0.41")
     page.fill("#sim-new-source", "assumed: median adult shank")
+    page.click("#sim-save")
+    expect(page.locator("#sim-status")).to_contain_text("shank_length_m")
+    expect(page.locator("#sim-status")).to_contain_text("not a parameter of a knee prosthesis")
+    for box in ("#sim-new-key", "#sim-new-value", "#sim-new-source"):
+        page.fill(box, "")
     screenshot(page, "prosthesis_edit")
     page.click("#sim-save")
     expect(page.locator("#sim-status")).to_contain_text("Saved")
-    expect(page.locator("#sim-table tr[data-key='shank_length_m']")).to_contain_text("shank length")
     with lab.api("viewer") as api:
         after = api.get(f"/prostheses/{slug}").json()
     assert after["weight_g"] == 1170 and after["manufacturer"] == "Ottobock SE & Co. KGaA"
     assert after["sim"][key] == {"value": before["sim"][key]["value"], "source": "measured on the bench, 2026"}
-    assert after["sim"]["shank_length_m"] == {"value": 0.41, "source": "assumed: median adult shank"}
-    assert {k: v for k, v in after["sim"].items() if k not in (key, "shank_length_m")} == \
+    assert "shank_length_m" not in after["sim"]
+    assert {k: v for k, v in after["sim"].items() if k != key} == \
         {k: v for k, v in before["sim"].items() if k != key}
     ctx.close()
 
@@ -595,7 +599,6 @@ def _trace_names(page, fig_id: str) -> list[str]:
 
 def _submit_and_wait(page, lab, kind: str, fill, timeout_ms: int = 120_000) -> int:
     """Fill a job form (opened by the caller), submit it, follow the job to its end; the job's id."""
-    from playwright.sync_api import expect
 
     fill(page)
     page.click("#job-submit")

@@ -46,21 +46,22 @@ def test_a_sim_value_cannot_run_script_in_an_admins_browser(browser, lab_server)
           "headers:{[`Content-Type`]:`application/json`,[`X-CSRF-Token`]:document.cookie.match(/gse_csrf=([^;]+)/)[1]},"
           "body:JSON.stringify({role:`admin`})})")
     assert " " not in js and '"' not in js  # an unquoted attribute value once `"` ends the quoted one
-    value = [f'x" autofocus onfocus={js} data-x="']
+    # a text parameter (the hip's mechanism model) carries it: the values a typed parameter may hold
+    value = f'x" autofocus onfocus={js} data-x="'
     with lab.api("researcher") as api:
         r = api.patch("/prostheses/otto-7e7", json={"sim": {
             **api.get("/prostheses/otto-7e7").json()["sim"],
-            "hostile_value": {"value": value, "source": "assumed: <img src=x onerror=alert(1)>"}}})
+            "polycentric_model": {"value": value, "source": "assumed: <img src=x onerror=alert(1)>"}}})
         assert r.status_code == 200, r.text
     ctx, page, seen = watched(browser, lab, "admin")
     resp = page.goto(lab.url + "/prostheses/otto-7e7")
-    box = page.locator('tr[data-key="hostile_value"] input[name=value]')
+    box = page.locator('tr[data-key="polycentric_model"] input[name=value]')
     box.focus()
     page.wait_for_timeout(1500)
     with lab.api("admin") as admin_api:
         became = _user(admin_api, "researcher@browser.test")["role"]
     assert became == "researcher" and page.evaluate("window.__xss") is None, "the sim value ran script"
-    assert box.input_value() == json.dumps(value, ensure_ascii=False)
+    assert box.input_value() == value
     assert box.get_attribute("onfocus") is None and box.get_attribute("autofocus") is None
     assert page.evaluate("window.__xss") is None
     with lab.api("admin") as admin_api:
@@ -188,8 +189,12 @@ def _seed_hostile(lab) -> dict:
         ids["trial"] = r.json()["id"]
         assert api.post("/tokens", json={"name": ALL[:200]}).status_code == 201
     with lab.api("researcher") as api:
-        sim = {f"hostile_{i}": {"value": [h], "source": h} for i, h in enumerate(HOSTILE)}
-        sim.update({f"text_{i}": {"value": h, "source": "assumed: " + h} for i, h in enumerate(HOSTILE)})
+        from gse.prosthesis.params import schema
+
+        # every hostile string as a parameter's source, and all of them as the one text parameter's value
+        keys = sorted(k for k, p in schema("hip").items() if p.kind == "float")[:len(HOSTILE)]
+        sim = {k: {"value": 1.0, "source": h} for k, h in zip(keys, HOSTILE)}
+        sim["polycentric_model"] = {"value": ALL, "source": "assumed: " + ALL}
         r = api.post("/prostheses", json={"slug": "hostile-hip", "name": HOSTILE[0][:120], "component": "hip",
                                           "manufacturer": ALL[:200], "source": ALL, "sim": sim})
         assert r.status_code == 201, r.text

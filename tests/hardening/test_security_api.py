@@ -330,8 +330,10 @@ def test_a_sim_source_that_is_a_number_is_refused_and_a_stored_one_shows(client,
     with session_scope() as db:
         seed_all(db)
     h = users.h("researcher")
-    r = client.patch("/api/v1/prostheses/otto-7e7", json={"sim": {"hip_x": {"value": 1, "source": 42}}}, headers=h)
-    assert r.status_code == 422 and "hip_x.source" in json.dumps(r.json()), r.text
+    r = client.patch("/api/v1/prostheses/otto-7e7",
+                     json={"sim": {"hip_stiffness_nm_per_rad": {"value": 1, "source": 42}}}, headers=h)
+    assert r.status_code == 422 and "source must be text" in json.dumps(r.json()), r.text
+    assert r.json()["errors"][0]["loc"] == ["body", "sim", "hip_stiffness_nm_per_rad"]
     with session_scope() as db:  # one stored before the check existed
         p = db.scalar(select(Prosthesis).where(Prosthesis.slug == "otto-7e7"))
         p.sim = {**p.sim, "hip_x": {"value": 1, "source": 42}}
