@@ -9,7 +9,7 @@ Everything is SI inside (rad, rad/s, N, N·m); degrees appear only in ``to_dict`
 """
 
 from gse.gait._analysis import (HIP_SI_LIMIT_PERCENT, KNEE_SI_LIMIT_PERCENT, MEAN_SI_DEFINITION, GaitAnalysis,
-                                analyze)
+                                analyze, suitable_for_robot)
 from gse.gait._cycles import PERCENT, QUANTITIES, CycleBand, GaitCycle, cycle_band, gait_cycles, normalise_cycles
 from gse.gait._events import detect_events, marker_label
 from gse.gait._kinematics import marker_joint_angles
@@ -25,5 +25,6 @@ __all__ = [
     "MEAN_SI_DEFINITION", "PERCENT", "QUANTITIES", "Reference", "ReferenceBand", "SymmetryResult",
     "compare_with_reference", "reference_summary", "reference_symmetry", "implied_body_mass", "plausibility_flags", "curve_residuals", "default_reference", "dimensionless_speed", "pool_bands", "published_reference",
     "published_references", "speed_class", "spatiotemporal_ranges", "leg_length_from_height", "analyze", "cycle_band", "detect_events",
-    "gait_cycles", "marker_joint_angles", "marker_label", "normalise_cycles", "si_undefined_reason", "smooth", "symmetry_index",
+    "gait_cycles", "marker_joint_angles", "marker_label", "normalise_cycles", "si_undefined_reason", "smooth", "suitable_for_robot",
+    "symmetry_index",
 ]

@@ -200,10 +200,20 @@ def _suitability(symmetry: list[SymmetryResult]) -> tuple[bool | None, dict]:
     doc = {"hip_angle_si_percent": _num(hip), "knee_angle_si_percent": _num(knee),
            "hip_limit_percent": HIP_SI_LIMIT_PERCENT, "knee_limit_percent": KNEE_SI_LIMIT_PERCENT,
            "rule": "mean |SI| of the hip-angle range < 20 % and of the knee-angle range <= 15 %"}
-    if not (np.isfinite(hip) and np.isfinite(knee)):
+    verdict = suitable_for_robot(hip, knee)
+    if verdict is None:
         doc["reason"] = "needs hip and knee angles on both sides over paired cycles"
-        return None, doc
-    return bool(hip < HIP_SI_LIMIT_PERCENT and knee <= KNEE_SI_LIMIT_PERCENT), doc
+    return verdict, doc
+
+
+def suitable_for_robot(hip_si_abs_percent: float | None, knee_si_abs_percent: float | None) -> bool | None:
+    """The paper's suitability rule for replaying a capture on the robot: mean |SI| of the hip-angle
+    range < 20 % and of the knee-angle range <= 15 %; None when either is unknown."""
+    if hip_si_abs_percent is None or knee_si_abs_percent is None:
+        return None
+    if not (np.isfinite(hip_si_abs_percent) and np.isfinite(knee_si_abs_percent)):
+        return None
+    return bool(hip_si_abs_percent < HIP_SI_LIMIT_PERCENT and knee_si_abs_percent <= KNEE_SI_LIMIT_PERCENT)
 
 
 def _spatiotemporal(recording: Recording, events: list[GaitEvent], cycles: dict[str, list[GaitCycle]]) -> dict:

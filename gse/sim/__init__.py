@@ -16,14 +16,15 @@ SIM_ASSUMPTIONS, and the realistic rig's parts RIG_PARTS) and stored with each r
 from gse.sim._assumptions import RIG_PARTS, RIGS, SIM_ASSUMPTIONS, RigModel, assumptions
 from gse.sim._trajectory import JointReference, PelvicTrajectory, joint_reference
 from gse.sim._run import (SimulationCancelled, SimulationRun, StepDisturbance, default_leg_length_m, simulate,
-                          static_belt_load)
+                          sized_leg_length_m, static_belt_load)
+from gse.sim._plant import column_height_m
 from gse.sim._metrics import ReferenceGait
-from gse.sim._study import study_tables
+from gse.sim._study import reduction_rows, study_tables
 from gse.sim._uncertainty import draw_rig_overrides, uncertain_parameters
 
 __all__ = ["JointReference", "PelvicTrajectory", "RIGS", "RIG_PARTS", "ReferenceGait", "RigModel", "SIM_ASSUMPTIONS",
-           "SimulationCancelled", "SimulationRun", "StepDisturbance", "assumptions", "default_leg_length_m",
-           "draw_rig_overrides", "joint_reference", "simulate", "static_belt_load", "study_tables",
+           "SimulationCancelled", "SimulationRun", "StepDisturbance", "assumptions", "column_height_m", "default_leg_length_m",
+           "draw_rig_overrides", "joint_reference", "reduction_rows", "simulate", "sized_leg_length_m", "static_belt_load", "study_tables",
            "uncertain_parameters"]
 
 from gse.sim._evaluation import holm, paired_test, stride_curves, study_evaluation  # noqa: E402  (issue 13)

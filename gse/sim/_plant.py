@@ -45,6 +45,19 @@ class Plant:
     joint_index: dict       # plant joint roles → velocity index ("frontal" may be absent)
 
 
+def column_height_m(robot: PTSR, leg_length_m: float, *, preload_m: float, stance_height_m: float = 0.0,
+                    flange_home_z_m: float | None = None) -> float:
+    """The column elevator's height for a leg of ``leg_length_m`` (sensor face → sole): the flange's home
+    pose at ``flange_home_z_m`` above the belt when given (the replayed pelvis at its mean height, less
+    the preload), else where the straight leg's sole reaches the belt when the flange is
+    ``stance_height_m`` above home, less ``preload_m``."""
+    if flange_home_z_m is not None:
+        z_flange = flange_home_z_m
+    else:
+        z_flange = robot.sensor_thickness_m + leg_length_m - stance_height_m - preload_m
+    return z_flange - robot.home_height_m
+
+
 def build_plant(robot: PTSR, leg: ProstheticLeg, *, speed_mps: float, preload_m: float, mass_scale: float,
                 viscous, coulomb, physics_dt_s: float, stance_height_m: float = 0.0,
                 noise_sd=(0.0, 0.0, 0.0, 0.0), flange_home_z_m: float | None = None, rig=None,
@@ -54,11 +67,8 @@ def build_plant(robot: PTSR, leg: ProstheticLeg, *, speed_mps: float, preload_m:
     ``preload_m``); without it, so that the straight leg's sole reaches the belt surface (z = 0)
     when the flange is ``stance_height_m`` above home, less ``preload_m``."""
     q_home = robot.home_configuration()
-    if flange_home_z_m is not None:
-        z_flange = flange_home_z_m
-    else:
-        z_flange = robot.sensor_thickness_m + leg.leg_length_m - stance_height_m - preload_m
-    column = z_flange - robot.home_height_m
+    column = column_height_m(robot, leg.leg_length_m, preload_m=preload_m, stance_height_m=stance_height_m,
+                             flange_home_z_m=flange_home_z_m)
     lo, hi = robot.column_range_m
     if not lo <= column <= hi:
         raise SimulationError(f"column elevator height {column:.3f} m for a {leg.leg_length_m:.3f} m leg is outside "

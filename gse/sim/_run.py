@@ -71,10 +71,18 @@ def default_leg_length_m(trajectory, duration_s: float = 25.0) -> float | None:
     keeps it for every speed, as the paper's tests kept one set of thigh tubes."""
     rp = replay(trajectory, duration_s, dt_s=value("control_dt_s"), smoothing_sigma_s=value("smoothing_sigma_s"),
                 blend_s=value("loop_blend_s"))
-    zmean = float(rp.offset_mean_m[2])
-    if not 0.6 < zmean < 1.3:
+    return sized_leg_length_m(float(rp.offset_mean_m[2]), rp.stance_height_m)
+
+
+def sized_leg_length_m(pelvis_height_m: float, stance_height_m: float = 0.0, robot: PTSR | None = None) -> float | None:
+    """The leg-sizing rule (MODELLING['leg_sizing']): the leg length (sensor face → sole) from the replayed
+    pelvis centre's mean height above the belt and its rise at the prosthetic side's mid-stance; None
+    for a height that is not a pelvis above the belt (outside 0.6–1.3 m). The column elevator that
+    holds such a leg is :func:`gse.sim.column_height_m`'s."""
+    if not 0.6 < pelvis_height_m < 1.3:
         return None
-    return zmean + rp.stance_height_m - PTSR().sensor_thickness_m
+    robot = PTSR() if robot is None else robot
+    return pelvis_height_m + stance_height_m - robot.sensor_thickness_m
 
 
 def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: float, seed: int,
@@ -136,7 +144,7 @@ def prepare(trajectory, prosthesis, speed_mps: float, controller, duration_s: fl
             raise SimulationError(f"leg_length_m = {leg_length_m} m is outside 0.5–1.3 m")
         leg_len = float(leg_length_m)
     else:
-        leg_len = zmean + rp.stance_height_m - robot.sensor_thickness_m if absolute else None
+        leg_len = sized_leg_length_m(zmean, rp.stance_height_m, robot) if absolute else None
     if leg is None:
         leg = build_leg(prosthesis, knee, foot, leg_length_m=leg_len, knee_free=knee_free)
     plant = build_plant(robot, leg, speed_mps=speed_mps, preload_m=preload,

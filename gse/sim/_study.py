@@ -34,6 +34,42 @@ def _arm(r: dict) -> dict:
     return {"models": {"equilibrium": k[0], "impedance": k[1]}} if k else {}
 
 
+def _by_cell(runs: list[dict]) -> dict:
+    return {(r["prosthesis"], models_key(r) or (), float(r["speed_mps"]), r["controller"]): r for r in runs}
+
+
+def reduction_rows(runs: list[dict]) -> list[dict]:
+    """The ANN against direct position control, per arm (prosthesis, and for the OSL its models) and
+    speed: percent reduction of the baseline's RMSE per axis; with per-stride RMSEs (``per_stride``) also
+    the paired t-test's p (position and velocity norms, and per axis), else None. A pair whose runs
+    carry no tracking errors is left out."""
+    by = _by_cell(runs)
+    reductions = []
+    for (p, m, s, c), r in sorted(by.items()):
+        if c != "ann" or (p, m, s, "position") not in by:
+            continue
+        b = by[(p, m, s, "position")]
+        if not r.get("tracking") or not b.get("tracking"):
+            continue
+        pos = {a: 100.0 * (1 - r["tracking"]["position_rmse_m"][a] / b["tracking"]["position_rmse_m"][a]) for a in AXES}
+        vel = {a: 100.0 * (1 - r["tracking"]["velocity_rmse_mps"][a] / b["tracking"]["velocity_rmse_mps"][a]) for a in AXES}
+        row = {"prosthesis": p, **_arm(r), "speed_mps": s, "position_percent": pos, "velocity_percent": vel,
+               "position_percent_mean": float(np.mean(list(pos.values()))),
+               "velocity_percent_mean": float(np.mean(list(vel.values()))),
+               "p_value": None, "p_value_velocity": None, "p_values": None, "n_strides": None}
+        if r.get("per_stride") and b.get("per_stride"):
+            nb = np.linalg.norm([b["per_stride"]["position_rmse_m"][a] for a in AXES], axis=0)
+            na = np.linalg.norm([r["per_stride"]["position_rmse_m"][a] for a in AXES], axis=0)
+            nbv = np.linalg.norm([b["per_stride"]["velocity_rmse_mps"][a] for a in AXES], axis=0)
+            nav = np.linalg.norm([r["per_stride"]["velocity_rmse_mps"][a] for a in AXES], axis=0)
+            row.update({"p_value": _paired_p(nb, na), "p_value_velocity": _paired_p(nbv, nav),
+                        "p_values": {a: _paired_p(b["per_stride"]["position_rmse_m"][a],
+                                                  r["per_stride"]["position_rmse_m"][a]) for a in AXES},
+                        "n_strides": int(min(len(nb), len(na)))})
+        reductions.append(row)
+    return reductions
+
+
 def study_tables(runs: list[dict]) -> dict:
     """``runs``: metrics dicts of `simulate` (with prosthesis, speed_mps, controller and per_stride).
 
@@ -42,28 +78,8 @@ def study_tables(runs: list[dict]) -> dict:
     paired t-test on per-stride position RMSE norms, plus per-axis p), Table IV rows (mean (SD) of
     per-stride interface means per speed) and the SI rows of Fig. 10.
     """
-    by = {}
-    for r in runs:
-        by[(r["prosthesis"], models_key(r) or (), float(r["speed_mps"]), r["controller"])] = r
-    reductions = []
-    for (p, m, s, c), r in sorted(by.items()):
-        if c != "ann" or (p, m, s, "position") not in by:
-            continue
-        b = by[(p, m, s, "position")]
-        pos = {a: 100.0 * (1 - r["tracking"]["position_rmse_m"][a] / b["tracking"]["position_rmse_m"][a]) for a in AXES}
-        vel = {a: 100.0 * (1 - r["tracking"]["velocity_rmse_mps"][a] / b["tracking"]["velocity_rmse_mps"][a]) for a in AXES}
-        nb = np.linalg.norm([b["per_stride"]["position_rmse_m"][a] for a in AXES], axis=0)
-        na = np.linalg.norm([r["per_stride"]["position_rmse_m"][a] for a in AXES], axis=0)
-        nbv = np.linalg.norm([b["per_stride"]["velocity_rmse_mps"][a] for a in AXES], axis=0)
-        nav = np.linalg.norm([r["per_stride"]["velocity_rmse_mps"][a] for a in AXES], axis=0)
-        reductions.append({
-            "prosthesis": p, **_arm(r), "speed_mps": s, "position_percent": pos, "velocity_percent": vel,
-            "position_percent_mean": float(np.mean(list(pos.values()))),
-            "velocity_percent_mean": float(np.mean(list(vel.values()))),
-            "p_value": _paired_p(nb, na), "p_value_velocity": _paired_p(nbv, nav),
-            "p_values": {a: _paired_p(b["per_stride"]["position_rmse_m"][a], r["per_stride"]["position_rmse_m"][a])
-                         for a in AXES},
-            "n_strides": int(min(len(nb), len(na)))})
+    by = _by_cell(runs)
+    reductions = reduction_rows(runs)
     interface = [{"prosthesis": p, **_arm(r), "speed_mps": s, "controller": c, "mean": dict(r["interface"]["mean"]),
                   "sd": dict(r["interface"]["sd"]), "frame": r["interface"].get("frame", "sensor")}
                  for (p, m, s, c), r in sorted(by.items())]
