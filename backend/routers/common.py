@@ -1,23 +1,19 @@
 """What every router shares: bounded ids, pagination, and the route class that hands a
-request's database connection back before FastAPI serialises the response."""
+request's database connection back before FastAPI serialises the response (the last two
+defined in ``backend.routes``, which the pages share)."""
 
 from __future__ import annotations
 
-import functools
-import inspect
-from collections.abc import Callable
-from typing import Annotated, Any
+from typing import Annotated
 
-from fastapi import Path, Query
-from fastapi.routing import APIRoute
+from fastapi import Query
 from sqlalchemy import Select, func, select
 from sqlalchemy.orm import Session
 
-from backend.db.session import release_connection
+from backend.routes import MAX_ID, IdPath, IdQuery, ReleasingRoute
 
-MAX_ID = 2_147_483_647  # ids are 32-bit on every backend
-IdPath = Annotated[int, Path(ge=1, le=MAX_ID)]
-IdQuery = Annotated[int | None, Query(ge=1, le=MAX_ID)]
+__all__ = ["MAX_ID", "IdPath", "IdQuery", "LimitQ", "OffsetQ", "ReleasingRoute", "paginate"]
+
 LimitQ = Annotated[int, Query(ge=1, le=500, description="page size (≤ 500)")]
 OffsetQ = Annotated[int, Query(ge=0, le=10_000_000, description="items to skip")]
 
@@ -26,44 +22,3 @@ def paginate(db: Session, stmt: Select, limit: int, offset: int) -> tuple[list, 
     total = db.scalar(select(func.count()).select_from(stmt.order_by(None).subquery())) or 0
     items = list(db.scalars(stmt.limit(limit).offset(offset)))
     return items, int(total)
-
-
-# --- connections are held only by running threads ---------------------------------------------
-
-def _release_sessions(kwargs: dict[str, Any], failed: bool) -> None:
-    for value in kwargs.values():
-        if not isinstance(value, Session) or not value.in_transaction():
-            continue
-        if failed:
-            value.rollback()  # whatever the endpoint left half-done is discarded, as at close
-        else:
-            release_connection(value)
-
-
-def _releasing(endpoint: Callable) -> Callable:
-    @functools.wraps(endpoint)
-    def call(*args, **kwargs):
-        try:
-            result = endpoint(*args, **kwargs)
-        except BaseException:
-            _release_sessions(kwargs, failed=True)
-            raise
-        _release_sessions(kwargs, failed=False)
-        return result
-
-    return call
-
-
-class ReleasingRoute(APIRoute):
-    """A synchronous endpoint runs in a pool thread, and FastAPI then validates its response in
-    another; between the two the request waits for a free thread. Were its session to keep its
-    connection through that wait, waiting requests could hold the whole connection pool while
-    every thread waits for a connection: a deadlock under load. So a read-only transaction ends
-    when the endpoint returns (a failed one is rolled back) and the connection goes back to the
-    pool; anything still needed afterwards is loaded on a running thread."""
-
-    def __init__(self, path: str, endpoint: Callable, **kwargs):
-        if not (inspect.iscoroutinefunction(endpoint) or inspect.isasyncgenfunction(endpoint)
-                or inspect.isgeneratorfunction(endpoint)):
-            endpoint = _releasing(endpoint)
-        super().__init__(path, endpoint, **kwargs)
