@@ -2,8 +2,8 @@
 
 Building the Plotly figures of a study or a comparison is most of those pages' time (plotly
 validates every property), and the runs they show never change once stored. A figure set is kept
-under its page's key and a *data version* (trials, ended jobs, subjects' body masses, prosthesis
-names): a new trial, a finished analysis (or any job's end) or an edited subject or prosthesis makes
+under its page's key and a *data version* (``backend.services.dashboard.data_version``: trials, ended
+jobs, subjects' body masses, prosthesis names): a new trial, a finished analysis (or any job's end) or an edited subject or prosthesis makes
 a new version, so the figures are built again from the new data.
 """
 
@@ -13,26 +13,13 @@ import threading
 from collections import OrderedDict
 from typing import Callable
 
-from sqlalchemy import func, select
-from sqlalchemy.orm import Session
+from backend.services.dashboard import data_version
 
-from backend.db.models import TERMINAL, Job, Prosthesis, Subject, Trial
+__all__ = ["clear", "data_version", "figures"]
 
 MAX_ENTRIES = 64
 _lock = threading.Lock()
 _entries: OrderedDict[tuple, list] = OrderedDict()
-
-
-def data_version(db: Session) -> tuple:
-    """A cheap fingerprint of everything the dashboard's derived curves depend on."""
-    trials = db.execute(select(func.count(Trial.id), func.max(Trial.id), func.sum(Trial.analysis_job_id))).one()
-    # every analysis (and anything else that stores results) ends as a job; the trial's JSON
-    # columns are not compared here
-    ended = db.execute(select(func.count(Job.id), func.max(Job.finished_at))
-                       .where(Job.status.in_(TERMINAL))).one()
-    subjects = tuple(db.execute(select(Subject.id, Subject.mass_kg, Subject.group).order_by(Subject.id)).all())
-    names = tuple(db.execute(select(Prosthesis.slug, Prosthesis.name).order_by(Prosthesis.id)).all())
-    return tuple(trials), tuple(ended), hash(subjects), hash(names)
 
 
 def figures(version: tuple, key: tuple, build: Callable[[], list]) -> list:

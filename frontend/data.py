@@ -1,37 +1,29 @@
-"""What the pages and reports show, gathered from the database and the artifact store.
-
-The backend's own documents are reused (``trial_document``, ``job_document``,
-``model_document``); this module adds the views a clinician reads: gait-cycle curves of a trial
-(from its analysis, or computed from its streams for simulated trials that were not analysed),
-the normative reference band (a named, fixed published or lab set, see backend/services/references.py), a
-subject's symmetry and suitability, and grids of simulated runs (a study, or the latest runs of
-chosen prostheses) for the comparison figures.
+"""What the pages and reports show of a trial: its gait-cycle curves (the analysis' stored
+cycles.json, completed from its streams for quantities it lacks, e.g. simulated trials that were not
+analysed), the normative reference band (a named, fixed published or lab set, see
+backend/services/references.py), and its time series. The database is read by the services: runs of
+a study or of chosen prostheses and a subject's symmetry come from ``backend.services.runs``.
 """
 
 from __future__ import annotations
 
 import json
 import threading
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from sqlalchemy import select
-from sqlalchemy.orm import Session, selectinload
 
-from backend.db.models import Job, Prosthesis, Subject, Trial
+from backend.services.runs import CONTROLLER_LABELS, PARAMETER_LABELS, QUANTITY_LABELS, Run, arm_name, \
+    controller_name, run_from_trial
 from backend.storage import get_store
 
+__all__ = ["CONTROLLER_LABELS", "PARAMETER_LABELS", "QUANTITY_LABELS", "Run", "arm_name", "controller_name",
+           "run_from_trial", "Band", "trial_cycles", "trial_band", "trial_reference", "reference_band",
+           "prosthetic_side", "per_kg", "speeds", "tracking_error", "stream_series"]
 
-# Display names and units of the gait quantities (cycles documents carry deg, deg/s, N, N·m).
-QUANTITY_LABELS = {
-    "grf_vertical": "Vertical ground reaction force",
-    "hip_angle": "Hip flexion angle", "hip_velocity": "Hip angular velocity", "hip_moment": "Hip flexion moment",
-    "knee_angle": "Knee flexion angle", "knee_velocity": "Knee angular velocity", "knee_moment": "Knee flexion moment",
-    "ankle_angle": "Ankle dorsiflexion angle", "ankle_velocity": "Ankle angular velocity",
-    "ankle_moment": "Ankle dorsiflexion moment",
-}
-PARAMETER_LABELS = {k: v.replace("Vertical ground reaction force", "Vertical GRF (peak)") for k, v in QUANTITY_LABELS.items()}
+Session = Trial = Any  # the request's database session and a trial row, as the services hand them over
+
 PER_KG = ("grf_vertical", "hip_moment", "knee_moment", "ankle_moment")  # shown per kg of body mass
 
 
@@ -183,144 +175,6 @@ def prosthetic_side(trial: Trial) -> str | None:
     if trial.subject is not None and trial.subject.group == "amputee":
         return trial.subject.amputated_side
     return None
-
-
-def subject_symmetry(db: Session, subject: Subject) -> dict[str, Any]:
-    """Mean SI per parameter over the subject's analysed captures, and the suitability verdict."""
-    from gse.gait import HIP_SI_LIMIT_PERCENT, KNEE_SI_LIMIT_PERCENT
-
-    trials = list(db.scalars(select(Trial).where(Trial.subject_id == subject.id, Trial.source == "capture",
-                                                 Trial.analysis.is_not(None)).order_by(Trial.id)))
-    per: dict[str, list[tuple[float, float]]] = {}
-    trials = [t for t in trials if isinstance(t.analysis, dict)]  # a JSON null is "no analysis" too
-    for t in trials:
-        for s in t.analysis.get("symmetry") or []:
-            if isinstance(s, dict) and s.get("si_percent_mean") is not None:
-                per.setdefault(s["parameter"], []).append((s["si_percent_mean"], s.get("si_percent_abs_mean")
-                                                           or abs(s["si_percent_mean"])))
-    rows = [{"parameter": p, "label": PARAMETER_LABELS.get(p, p), "si_percent_mean": float(np.mean([v for v, _ in vs])),
-             "si_percent_sd": float(np.std([v for v, _ in vs])) if len(vs) > 1 else 0.0,
-             "si_percent_abs_mean": float(np.mean([a for _, a in vs])), "n_trials": len(vs)}
-            for p, vs in per.items()]
-    by = {r["parameter"]: r for r in rows}
-    hip = by.get("hip_angle", {}).get("si_percent_abs_mean")
-    knee = by.get("knee_angle", {}).get("si_percent_abs_mean")
-    verdict = None
-    if hip is not None and knee is not None:
-        verdict = bool(hip < HIP_SI_LIMIT_PERCENT and knee <= KNEE_SI_LIMIT_PERCENT)
-    mean_si = float(np.mean([r["si_percent_abs_mean"] for r in rows])) if rows else None
-    return {"rows": rows, "n_trials": len(trials), "hip_si_percent": hip, "knee_si_percent": knee,
-            "suitable": verdict, "mean_si_percent": mean_si, "hip_limit_percent": HIP_SI_LIMIT_PERCENT,
-            "knee_limit_percent": KNEE_SI_LIMIT_PERCENT}
-
-
-# --- grids of simulated runs (a study, or chosen prostheses) ---------------------------------
-
-@dataclass
-class Run:
-    prosthesis: str
-    prosthesis_name: str
-    speed_mps: float
-    controller: str
-    trial: Trial | None
-    metrics: dict[str, Any] = field(default_factory=dict)  # the run's summary: tracking, interface, hip, grf, …
-    symmetry: list[dict] = field(default_factory=list)
-    models: tuple[int, int] | None = None  # the OSL's trained models (equilibrium, impedance), if any
-
-    @property
-    def arm(self) -> tuple:
-        """What a study compares: the prosthesis, and for the OSL the models that drove it."""
-        return (self.prosthesis, self.models or ())
-
-    @property
-    def label(self) -> str:
-        return f"{self.prosthesis_name}, {self.speed_mps:g} m/s, {controller_name(self.controller)}"
-
-
-CONTROLLER_LABELS = {"ann": "ANN control", "position": "position control"}
-
-
-def controller_name(c: str | None) -> str:
-    return CONTROLLER_LABELS.get(c or "", c or "–")
-
-
-def _names(db: Session) -> dict[str, str]:
-    return {p.slug: p.name for p in db.scalars(select(Prosthesis))}
-
-
-def _run_from_trial(t: Trial, names: dict[str, str], result: dict | None = None) -> Run:
-    meta = t.meta or {}
-    metrics = dict(meta.get("summary") or {})
-    if result:
-        for k in ("tracking", "interface", "hip", "grf", "stance_percent", "per_stride"):
-            if k in result:
-                metrics.setdefault(k, result[k])
-    slug = t.prosthesis.slug if t.prosthesis else "?"
-    m = meta.get("models") or (result or {}).get("models")
-    models = (m.get("equilibrium"), m.get("impedance")) if m else None
-    return Run(slug, arm_name(names.get(slug, slug), models), float(t.speed_mps or 0.0), t.controller or "", t,
-               metrics, list(meta.get("symmetry") or (result or {}).get("symmetry") or []), models)
-
-
-def arm_name(name: str, models: tuple | None) -> str:
-    """A prosthesis's display name, with the trained models that drove it (the OSL)."""
-    return f"{name} with models {models[0]} & {models[1]}" if models else name
-
-
-def study_runs(db: Session, job: Job) -> list[Run]:
-    names = _names(db)
-    runs = []
-    kids = {k.id: k for k in db.scalars(select(Job).where(Job.parent_id == job.id))}
-    for r in (job.result or {}).get("runs", []):
-        t = db.get(Trial, r.get("trial_id"), options=[selectinload(Trial.subject), selectinload(Trial.prosthesis)]) \
-            if r.get("trial_id") else None
-        kid = kids.get(r.get("job_id"))
-        if t is not None:
-            runs.append(_run_from_trial(t, names, kid.result if kid else None))
-        else:
-            res = kid.result if kid and kid.result else {}
-            m = r.get("models") or res.get("models")
-            models = (m.get("equilibrium"), m.get("impedance")) if m else None
-            runs.append(Run(r["prosthesis"], arm_name(names.get(r["prosthesis"], r["prosthesis"]), models),
-                            float(r["speed_mps"]), r["controller"], None, res, res.get("symmetry", []), models))
-    return runs
-
-
-def latest_runs(db: Session, slugs: list[str], controller: str | None, subject_code: str | None = None) -> list[Run]:
-    """The newest simulated trial per (prosthesis, speed, controller) for the chosen prostheses."""
-    names = _names(db)
-    stmt = (select(Trial).join(Prosthesis, Prosthesis.id == Trial.prosthesis_id)
-            .where(Trial.source == "simulated", Prosthesis.slug.in_(slugs))
-            .options(selectinload(Trial.subject), selectinload(Trial.prosthesis)).order_by(Trial.id.desc()))
-    if controller:
-        stmt = stmt.where(Trial.controller == controller)
-    if subject_code:
-        stmt = stmt.join(Subject, Subject.id == Trial.subject_id).where(Subject.code == subject_code)
-    seen: dict[tuple, Run] = {}
-    for t in db.scalars(stmt):
-        key = (t.prosthesis.slug, round(t.speed_mps or 0.0, 2), t.controller)
-        if key not in seen:
-            seen[key] = _run_from_trial(t, names)
-    order = {s: i for i, s in enumerate(slugs)}
-    return sorted(seen.values(), key=lambda r: (r.speed_mps, order.get(r.prosthesis, 99), r.controller))
-
-
-def latest_leg_runs(db: Session, subject_code: str | None = None, speed_mps: float | None = None) -> list[Run]:
-    """The newest simulated trial per arm (knee, foot or knee–ankle prosthesis, and the OSL's models),
-    speed and robot controller."""
-    names = _names(db)
-    stmt = (select(Trial).join(Prosthesis, Prosthesis.id == Trial.prosthesis_id)
-            .where(Trial.source == "simulated", Prosthesis.component != "hip")
-            .options(selectinload(Trial.subject), selectinload(Trial.prosthesis)).order_by(Trial.id.desc()).limit(500))
-    if subject_code:
-        stmt = stmt.join(Subject, Subject.id == Trial.subject_id).where(Subject.code == subject_code)
-    seen: dict[tuple, Run] = {}
-    for t in db.scalars(stmt):
-        r = _run_from_trial(t, names)
-        if speed_mps is not None and round(r.speed_mps, 2) != speed_mps:
-            continue
-        seen.setdefault((r.arm, round(r.speed_mps, 2), r.controller), r)
-    return sorted(seen.values(), key=lambda r: (r.speed_mps, r.arm, r.controller))
 
 
 def speeds(runs: list[Run]) -> list[float]:

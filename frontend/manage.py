@@ -10,12 +10,12 @@ from __future__ import annotations
 from typing import Annotated, Any, get_args
 
 from fastapi import APIRouter, Path, Query, Request
-from sqlalchemy import func, select
 
 from backend.auth import SessionDep, token_state
-from backend.db.models import ROLES, ApiToken, AuditEvent, Prosthesis, Trial, User
 from backend.errors import Problem
-from backend.routers.common import ReleasingRoute
+from backend.routes import ReleasingRoute
+from backend.services import lab_admin
+from backend.services.lab_admin import ROLES
 from backend.schemas import Component, Drive, Mechanism
 from frontend.pages import render
 from frontend.session import PageViewer
@@ -73,12 +73,9 @@ def _need(viewer, role: str, what: str) -> None:
 
 @router.get("/prostheses/{slug}")
 def prosthesis_page(slug: SlugPath, request: Request, db: SessionDep, viewer: PageViewer):
-    p = db.scalar(select(Prosthesis).where(Prosthesis.slug == slug))
-    if p is None:
-        raise Problem(404, f"prosthesis {slug} does not exist")
-    n_sim = db.scalar(select(func.count()).select_from(Trial).where(Trial.prosthesis_id == p.id,
-                                                                    Trial.source == "simulated")) or 0
-    return render(request, "prosthesis.html", viewer, p=p, sim=sim_rows(p.sim), n_simulated=n_sim,
+    doc = lab_admin.prosthesis_document(db, slug)
+    p = doc["p"]
+    return render(request, "prosthesis.html", viewer, p=p, sim=sim_rows(p.sim), n_simulated=doc["n_simulated"],
                   components=get_args(Component), drives=get_args(Drive), mechanisms=get_args(Mechanism),
                   section="prostheses")
 
@@ -88,22 +85,17 @@ def prosthesis_page(slug: SlugPath, request: Request, db: SessionDep, viewer: Pa
 @router.get("/admin/users")
 def users_page(request: Request, db: SessionDep, viewer: PageViewer):
     _need(viewer, "admin", "manage users")
-    users = list(db.scalars(select(User).order_by(User.id)))
-    tokens = dict(db.execute(select(ApiToken.user_id, func.count(ApiToken.id))
-                             .where(ApiToken.revoked_at.is_(None)).group_by(ApiToken.user_id)).all())
-    return render(request, "users.html", viewer, users=users, roles=ROLES, role_help=ROLE_HELP, tokens=tokens,
-                  section="users")
+    doc = lab_admin.users_document(db)
+    return render(request, "users.html", viewer, users=doc["users"], roles=ROLES, role_help=ROLE_HELP,
+                  tokens=doc["tokens"], section="users")
 
 
 # --- your account and API tokens (everyone) ---------------------------------------------------
 
 @router.get("/account")
 def account_page(request: Request, db: SessionDep, viewer: PageViewer):
-    stmt = select(ApiToken).order_by(ApiToken.id.desc())
-    if not viewer.can("admin"):
-        stmt = stmt.where(ApiToken.user_id == viewer.user.id)
-    tokens = [{"token": t, "state": token_state(t), "email": t.user.email if t.user else ""}
-              for t in db.scalars(stmt.limit(500))]
+    rows = lab_admin.account_tokens(db, None if viewer.can("admin") else viewer.user.id)
+    tokens = [{"token": t, "state": token_state(t), "email": t.user.email if t.user else ""} for t in rows]
     return render(request, "account.html", viewer, tokens=tokens, role_help=ROLE_HELP, section="account")
 
 
@@ -117,17 +109,7 @@ def audit_page(request: Request, db: SessionDep, viewer: PageViewer,
                action: Annotated[str, Query(max_length=64)] = "", entity: Annotated[str, Query(max_length=32)] = "",
                actor: Annotated[str, Query(max_length=320)] = "", offset: Annotated[int, Query(ge=0, le=10**9)] = 0):
     _need(viewer, "admin", "read the audit log")
-    stmt = select(AuditEvent).order_by(AuditEvent.id.desc())
-    if action:
-        stmt = stmt.where(AuditEvent.action == action)
-    if entity:
-        stmt = stmt.where(AuditEvent.entity == entity)
-    if actor:
-        stmt = stmt.where(AuditEvent.actor == actor)
-    total = db.scalar(select(func.count()).select_from(stmt.order_by(None).subquery())) or 0
-    events = list(db.scalars(stmt.limit(AUDIT_PAGE).offset(offset)))
-    choices = {"actions": list(db.scalars(select(AuditEvent.action).distinct().order_by(AuditEvent.action))),
-               "entities": [e for e in db.scalars(select(AuditEvent.entity).distinct().order_by(AuditEvent.entity)) if e],
-               "actors": list(db.scalars(select(AuditEvent.actor).distinct().order_by(AuditEvent.actor)))}
-    return render(request, "audit.html", viewer, events=events, total=total, offset=offset, page=AUDIT_PAGE,
-                  filters={"action": action, "entity": entity, "actor": actor}, choices=choices, section="audit")
+    doc = lab_admin.audit_document(db, action=action, entity=entity, actor=actor, offset=offset, page=AUDIT_PAGE)
+    return render(request, "audit.html", viewer, events=doc["events"], total=doc["total"], offset=offset,
+                  page=AUDIT_PAGE, filters={"action": action, "entity": entity, "actor": actor},
+                  choices=doc["choices"], section="audit")

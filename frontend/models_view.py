@@ -5,9 +5,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy import select
-
-from backend.db.models import Job, TrainedModel
+from backend.services import dashboard
 from frontend.figures import loss_figure, model_cycles_figure
 
 PAPER_PEARSON = {"k_knee": 0.89, "k_ankle": 0.91, "b_knee": 0.78, "b_ankle": 0.63,
@@ -19,54 +17,11 @@ ARTIFACT_LABELS = {"weights.pt": "PyTorch weights", "model.onnx": "ONNX model", 
                    "normalization.json": "normalisation (maps network units to physical units)"}
 
 
-def _latest_evaluation(db, m: TrainedModel) -> dict | None:
-    """The newest evaluation: its job's result, with the gait-cycle bands from evaluation.json."""
-    import json
-
-    from backend.storage import get_store
-
-    found = None
-    for job in db.scalars(select(Job).where(Job.kind == "evaluate", Job.status == "succeeded").order_by(Job.id.desc())):
-        if (job.params or {}).get("model") == m.id and job.result:
-            found = {"job_id": job.id, **job.result}
-            break
-    art = next((a for a in m.artifacts if a.name == "evaluation.json"), None)
-    if art is not None:
-        try:
-            doc = json.loads(get_store().read_bytes(art.key))
-        except (OSError, ValueError):
-            doc = {}
-        found = {**doc, **(found or {})} if found else {"job_id": (m.metrics or {}).get("evaluation_job_id"), **doc}
-        found.setdefault("cycles", doc.get("cycles"))
-    return found
-
-
-def rig_runs(db, m: TrainedModel, limit: int = 200) -> list[dict[str, Any]]:
-    """Succeeded `simulate` runs of the OSL on the PTSR that used this model (issue 14), newest first,
-    with their knee and ankle RMSD against the replayed capture — which model walks best on the rig."""
-    key = "model_equilibrium" if m.kind == "equilibrium" else "model_impedance"
-    out = []
-    for job in db.scalars(select(Job).where(Job.kind == "simulate", Job.status == "succeeded").order_by(Job.id.desc())):
-        params = job.params or {}
-        if params.get(key) != m.id or not job.result:
-            continue
-        r = job.result
-        out.append({"job_id": job.id, "trial_id": r.get("trial_id"), "subject": params.get("subject"),
-                    "speed_mps": params.get("speed_mps"), "partner_model": params.get(
-                        "model_impedance" if key == "model_equilibrium" else "model_equilibrium"),
-                    "knee_rmsd_deg": (r.get("knee") or {}).get("rmsd_vs_reference_deg"),
-                    "ankle_rmsd_deg": (r.get("ankle") or {}).get("rmsd_vs_reference_deg"),
-                    "knee_peak_swing_deg": (r.get("knee") or {}).get("peak_flexion_swing_deg")})
-        if len(out) >= limit:
-            break
-    return out
-
-
-def model_view(db, m: TrainedModel, doc: dict) -> dict[str, Any]:
+def model_view(db, m, doc: dict) -> dict[str, Any]:
     metrics = doc.get("metrics") or {}
-    train_job = db.get(Job, m.job_id) if m.job_id else None
+    train_job = dashboard.job_row(db, m.job_id)
     loss = metrics.get("loss") or ((train_job.result or {}).get("loss") if train_job else None) or {}
-    evaluation = _latest_evaluation(db, m)
+    evaluation = dashboard.latest_evaluation(db, m)
     pearson = (evaluation or {}).get("pearson") or metrics.get("pearson") or {}
     outputs = []
     for group in pearson.values():
@@ -89,10 +44,10 @@ def model_view(db, m: TrainedModel, doc: dict) -> dict[str, Any]:
                                                "Median over gait cycles with the 25–75 % band (paper Fig. 5)."))
     scalar_metrics = {k: v for k, v in metrics.items() if isinstance(v, (int, float, str)) and not isinstance(v, bool)}
     return {"figures": figures, "pearson_table": table, "evaluation": evaluation, "scalar_metrics": scalar_metrics,
-            "train_job": train_job, "artifact_labels": ARTIFACT_LABELS, "rig_runs": rig_runs(db, m)}
+            "train_job": train_job, "artifact_labels": ARTIFACT_LABELS, "rig_runs": dashboard.rig_runs(db, m)}
 
 
-def paper_comparison(db, models: list[TrainedModel]) -> list[dict[str, Any]]:
+def paper_comparison(db, models: list) -> list[dict[str, Any]]:
     """The six outputs of the paper's two networks: the newest evaluated model of each kind beside the
     paper's Pearson correlations (the models page's summary)."""
     rows = []
@@ -101,7 +56,7 @@ def paper_comparison(db, models: list[TrainedModel]) -> list[dict[str, Any]]:
         for m in models:  # newest first
             if m.kind != kind:
                 continue
-            ev = _latest_evaluation(db, m)
+            ev = dashboard.latest_evaluation(db, m)
             if ev and ev.get("pearson"):
                 found = (m, ev)
                 break

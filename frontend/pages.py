@@ -16,17 +16,14 @@ from typing import Annotated, Any
 from fastapi import APIRouter, Form, Query, Request
 from fastapi.responses import HTMLResponse, RedirectResponse, Response
 from fastapi.templating import Jinja2Templates
-from sqlalchemy import func, select
-from sqlalchemy.orm import selectinload
 
 from backend.auth import SESSION_COOKIE, SessionDep, audit, check_login, clear_session_cookies, end_session, \
     set_session_cookies, start_session
-from backend.db.models import Benchmark, Job, Prosthesis, Subject, TrainedModel, Trial, User
 from backend.errors import Problem
-from backend.routers.common import IdPath, ReleasingRoute
-from backend.routers.models import model_document
+from backend.routes import IdPath, ReleasingRoute
+from backend.services import dashboard
 from backend.services import jobs as job_service
-from backend.services.trials import trial_document
+from backend.services.dashboard import JOB_STATUSES
 from frontend import data, panels, safety
 from frontend.session import PageViewer, safe_next
 
@@ -41,8 +38,7 @@ KIND_TITLES = {"simulate": "Simulate a test run", "study": "Study (prostheses ×
                "export": "Export a model (ONNX, TorchScript)", "analyze": "Analyse a trial", "import": "Import data",
                "noop": "No-op (checks that a worker runs)"}
 THREE_D_STREAMS = ("pelvis_position", "markers", "robot_joint_positions", "cop_left", "cop_right")
-STATUS_LABEL = {"queued": "queued", "running": "running", "succeeded": "succeeded", "failed": "failed",
-                "cancelled": "cancelled"}
+STATUS_LABEL = {s: s for s in JOB_STATUSES}
 
 
 # --- template helpers ---------------------------------------------------------------------------
@@ -160,14 +156,6 @@ def render(request: Request, name: str, viewer, status_code: int = 200, **ctx) -
     return templates.TemplateResponse(request, name, {"viewer": viewer, **ctx}, status_code=status_code)
 
 
-def _trial(db, trial_id: int) -> Trial:
-    t = db.get(Trial, trial_id, options=[selectinload(Trial.files), selectinload(Trial.streams),
-                                         selectinload(Trial.subject), selectinload(Trial.prosthesis)])
-    if t is None:
-        raise Problem(404, f"trial {trial_id} does not exist")
-    return t
-
-
 # --- login / logout -----------------------------------------------------------------------------
 
 LOGIN_CSRF_COOKIE = "gse_login_csrf"
@@ -233,57 +221,16 @@ def logout(request: Request, db: SessionDep, viewer: PageViewer, csrf_token: Ann
 
 # --- home -------------------------------------------------------------------------------------------
 
-def _captures_by_subject(db) -> list[dict]:
-    """The lab's subjects that have captures, each with its captures by speed (the way in to a trial)."""
-    rows: dict[int, dict] = {}
-    for t in db.scalars(select(Trial).where(Trial.source == "capture").options(selectinload(Trial.subject))
-                        .order_by(Trial.speed_mps, Trial.id)):
-        entry = rows.setdefault(t.subject_id, {"subject": t.subject, "captures": []})
-        entry["captures"].append(t)
-    return sorted(rows.values(), key=lambda e: (e["subject"].group != "amputee", e["subject"].code))
-
-
-def _latest_study(db) -> Job | None:
-    return db.scalar(select(Job).where(Job.kind == "study", Job.status == "succeeded").order_by(Job.id.desc()).limit(1))
-
-
 @router.get("/")
 def home(request: Request, db: SessionDep, viewer: PageViewer):
-    trials = [trial_document(db, t) for t in db.scalars(
-        select(Trial).where(Trial.source != "benchmark")
-        .options(selectinload(Trial.files), selectinload(Trial.streams), selectinload(Trial.subject),
-                 selectinload(Trial.prosthesis)).order_by(Trial.id.desc()).limit(10))]
-    jobs = [job_service.job_document(db, j, with_result=False)
-            for j in db.scalars(select(Job).where(Job.parent_id.is_(None)).order_by(Job.id.desc()).limit(10))]
-    running = [job_service.job_document(db, j, with_result=False)
-               for j in db.scalars(select(Job).where(Job.status.in_(("queued", "running")))
-                                   .order_by(Job.id.desc()).limit(20))]
-    counts = {"subjects": db.scalar(select(func.count()).select_from(Subject)),
-              "trials": db.scalar(select(func.count()).select_from(Trial).where(Trial.source != "benchmark")),
-              "simulated": db.scalar(select(func.count()).select_from(Trial).where(Trial.source == "simulated")),
-              "models": db.scalar(select(func.count()).select_from(TrainedModel))}
-    study = _latest_study(db)
-    return render(request, "home.html", viewer, trials=trials, jobs=jobs, running=running, counts=counts,
-                  names=_prosthesis_names(db), by_subject=_captures_by_subject(db), study=study,
-                  study_doc=job_service.job_document(db, study, with_result=False) if study else None)
-
-
-def _prosthesis_names(db) -> dict[str, str]:
-    return {p.slug: p.name for p in db.scalars(select(Prosthesis))}
+    return render(request, "home.html", viewer, **dashboard.home_document(db))
 
 
 # --- subjects ----------------------------------------------------------------------------------------
 
 @router.get("/subjects")
 def subjects_page(request: Request, db: SessionDep, viewer: PageViewer):
-    counts = dict(db.execute(select(Trial.subject_id, func.count(Trial.id)).group_by(Trial.subject_id)).all())
-    captured = set(db.scalars(select(Trial.subject_id).where(Trial.source == "capture").distinct()))
-    rows, benchmark_rows = [], []
-    for s in db.scalars(select(Subject).order_by(Subject.code)):
-        row = {"subject": s, "trials": counts.get(s.id, 0), "symmetry": data.subject_symmetry(db, s)}
-        (rows if s.id in captured or not counts.get(s.id) else benchmark_rows).append(row)
-    rows.sort(key=lambda r: (r["subject"].group != "amputee", r["subject"].code))
-    return render(request, "subjects.html", viewer, rows=rows, benchmark_rows=benchmark_rows)
+    return render(request, "subjects.html", viewer, **dashboard.subjects_document(db))
 
 
 def simulated_grid(runs: list[data.Run]) -> dict[str, Any]:
@@ -305,51 +252,22 @@ def simulated_grid(runs: list[data.Run]) -> dict[str, Any]:
 def subject_page(subject_id: IdPath, request: Request, db: SessionDep, viewer: PageViewer):
     from frontend.figures import si_figure
 
-    s = db.get(Subject, subject_id)
-    if s is None:
-        raise Problem(404, f"subject {subject_id} does not exist")
-    stmt = (select(Trial).where(Trial.subject_id == s.id, Trial.source != "simulated")
-            .options(selectinload(Trial.files), selectinload(Trial.streams), selectinload(Trial.subject),
-                     selectinload(Trial.prosthesis)).order_by(Trial.source, Trial.speed_mps, Trial.id))
-    trials = [trial_document(db, t) for t in db.scalars(stmt)]
-    hips = [h.slug for h in _prostheses(db, "hip")]
-    runs = data.latest_runs(db, hips, None, s.code)
-    n_simulated = db.scalar(select(func.count()).select_from(Trial).where(Trial.subject_id == s.id,
-                                                                           Trial.source == "simulated")) or 0
-    sym = data.subject_symmetry(db, s)
+    doc = dashboard.subject_document(db, subject_id)
+    s, sym = doc["subject"], doc["symmetry"]
     figs = []
     if sym["rows"]:
         figs.append(si_figure("subject-si", f"Symmetry index of {s.code}'s captures (Fig. 10)",
                               [(f"{s.code}, mean over {sym['n_trials']} capture(s)", sym["rows"])]))
-    return render(request, "subject.html", viewer, subject=s, trials=trials, symmetry=sym, figures=figs,
-                  prostheses=_prostheses(db), names=_prosthesis_names(db), grid=simulated_grid(runs),
-                  n_simulated=n_simulated)
-
-
-def _prostheses(db, component: str | None = None) -> list[Prosthesis]:
-    stmt = select(Prosthesis).order_by(Prosthesis.id)
-    if component:
-        stmt = stmt.where(Prosthesis.component == component)
-    return list(db.scalars(stmt))
-
-
-def _upload_subjects(db) -> list[Subject]:
-    """Subjects for the upload form: those with captures (the lab's own) first, benchmark subjects last."""
-    captured = set(db.scalars(select(Trial.subject_id).where(Trial.source == "capture").distinct()))
-    only_benchmark = set(db.scalars(select(Trial.subject_id).where(Trial.source == "benchmark").distinct())) - captured
-    return sorted(db.scalars(select(Subject)), key=lambda s: (s.id in only_benchmark, s.id not in captured, s.code))
+    return render(request, "subject.html", viewer, subject=s, trials=doc["trials"], symmetry=sym, figures=figs,
+                  prostheses=doc["prostheses"], names=doc["names"], grid=simulated_grid(doc["runs"]),
+                  n_simulated=doc["n_simulated"])
 
 
 # --- prostheses -----------------------------------------------------------------------------------
 
 @router.get("/prostheses")
 def prostheses_page(request: Request, db: SessionDep, viewer: PageViewer):
-    items = _prostheses(db)
-    simulated = dict(db.execute(select(Prosthesis.slug, func.count(Trial.id)).join(Trial, Trial.prosthesis_id == Prosthesis.id)
-                                .where(Trial.source == "simulated").group_by(Prosthesis.slug)).all())
-    speeds = sorted({round(v, 2) for v in db.scalars(select(Trial.speed_mps).where(Trial.source == "simulated")
-                                                      .distinct()) if v is not None})
-    return render(request, "prostheses.html", viewer, items=items, simulated=simulated, speeds=speeds)
+    return render(request, "prostheses.html", viewer, **dashboard.prostheses_document(db))
 
 
 @router.get("/prostheses/compare")
@@ -360,31 +278,19 @@ def compare_page(request: Request, db: SessionDep, viewer: PageViewer,
                  speed: Annotated[str, Query(max_length=12)] = ""):
     from frontend import cache
 
-    version = cache.data_version(db)
-    hips = _prostheses(db, "hip")
-    chosen = [s for s in p if any(h.slug == s for h in hips)] or [h.slug for h in hips]
-    chosen = [h.slug for h in hips if h.slug in chosen]  # catalogue order
-    all_runs = data.latest_runs(db, chosen, None, subject or None)
-    all_speeds = data.speeds(all_runs)
-    try:
-        sp = round(float(speed), 2) if speed else None
-    except ValueError:
-        sp = None
-    if sp is not None and sp not in all_speeds:
-        sp = None
-    runs = [r for r in all_runs if sp is None or round(r.speed_mps, 2) == sp]
+    version = dashboard.data_version(db)
+    doc = dashboard.compare_document(db, p, subject or None, speed)
+    hips, runs = doc["hips"], doc["runs"]
     ctrl = controller if controller in ("ann", "position") else "ann"
     figs = []
     if runs:
         key = ("compare", tuple(r.trial.id for r in runs if r.trial), ctrl)
         figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, ctrl))
-    subjects = list(db.scalars(select(Subject.code).where(Subject.id.in_(
-        select(Trial.subject_id).where(Trial.source == "simulated"))).order_by(Subject.code)))
-    legs = panels.leg_rows(data.latest_leg_runs(db, subject or None, sp), _prosthesis_names(db))
-    return render(request, "compare.html", viewer, hips=hips, chosen=chosen, controller=ctrl, subject=subject, legs=legs,
-                  subjects=subjects, runs=runs, figures=figs, table=panels.interface_table(runs, ctrl),
+    legs = panels.leg_rows(doc["leg_runs"], doc["names"])
+    return render(request, "compare.html", viewer, hips=hips, chosen=doc["chosen"], controller=ctrl, subject=subject,
+                  legs=legs, subjects=doc["subjects"], runs=runs, figures=figs, table=panels.interface_table(runs, ctrl),
                   si_rows=panels.si_table(runs, ctrl), reductions=panels.reductions(runs),
-                  paper=panels.PAPER_REDUCTION_1MPS, speeds=all_speeds, speed=sp,
+                  paper=panels.PAPER_REDUCTION_1MPS, speeds=doc["speeds"], speed=doc["speed"],
                   names={h.slug: h.name for h in hips})
 
 
@@ -398,86 +304,26 @@ def trials_page(request: Request, db: SessionDep, viewer: PageViewer,
                 controller: Annotated[str, Query(max_length=20)] = "",
                 speed_mps: Annotated[str, Query(max_length=12)] = "",
                 offset: Annotated[int, Query(ge=0, le=2_147_483_647)] = 0):
-    stmt = (select(Trial).options(selectinload(Trial.files), selectinload(Trial.streams), selectinload(Trial.subject),
-                                  selectinload(Trial.prosthesis)).order_by(Trial.id.desc()))
     filters = {"subject_id": subject_id, "prosthesis": prosthesis, "source": source, "controller": controller,
                "speed_mps": speed_mps}
-    if subject_id.isdigit():
-        stmt = stmt.where(Trial.subject_id == int(subject_id))
-    if prosthesis:
-        stmt = stmt.join(Prosthesis, Prosthesis.id == Trial.prosthesis_id).where(Prosthesis.slug == prosthesis)
-    if source in ("capture", "simulated", "benchmark"):
-        stmt = stmt.where(Trial.source == source)
-    elif source != "all":
-        stmt = stmt.where(Trial.source != "benchmark")  # benchmark trials are training data, shown on request
-    if controller in ("ann", "position"):
-        stmt = stmt.where(Trial.controller == controller)
-    try:
-        sp = float(speed_mps) if speed_mps else None
-    except ValueError:
-        sp = None
-    if sp is not None:
-        stmt = stmt.where(Trial.speed_mps.between(sp - 1e-6, sp + 1e-6))
-    total = db.scalar(select(func.count()).select_from(stmt.order_by(None).subquery())) or 0
-    items = [trial_document(db, t) for t in db.scalars(stmt.limit(50).offset(offset))]
-    n_benchmark = 0 if source in ("all", "benchmark") else (db.scalar(
-        select(func.count()).select_from(Trial).where(Trial.source == "benchmark")) or 0)
-    return render(request, "trials.html", viewer, items=items, total=total, offset=offset, filters=filters,
-                  subjects=_upload_subjects(db), prostheses=_prostheses(db), names=_prosthesis_names(db),
-                  n_benchmark=n_benchmark)
-
-
-def _related(db, t: Trial) -> dict[str, Any]:
-    """Where a trial sits: the capture a simulated run replays, its study, its twin under the other
-    controller; for a capture, the simulated runs that replay it."""
-    out: dict[str, Any] = {"capture": None, "study": None, "twin": None, "replays": None}
-    if t.source == "simulated":
-        cid = (t.meta or {}).get("capture_trial_id")
-        out["capture"] = db.get(Trial, cid, options=[selectinload(Trial.subject)]) if cid else None
-        producer = db.get(Job, t.produced_by_job_id) if t.produced_by_job_id else None
-        if producer is not None and producer.parent_id is not None:
-            parent = db.get(Job, producer.parent_id)
-            out["study"] = parent if parent is not None and parent.kind == "study" else None
-        if t.prosthesis is not None and t.speed_mps is not None:
-            other = "position" if t.controller == "ann" else "ann"
-            out["twin"] = db.scalar(
-                select(Trial).where(Trial.source == "simulated", Trial.subject_id == t.subject_id,
-                                    Trial.prosthesis_id == t.prosthesis_id, Trial.controller == other,
-                                    Trial.speed_mps.between(t.speed_mps - 1e-6, t.speed_mps + 1e-6))
-                .order_by(Trial.id.desc()).limit(1))
-    elif t.source == "capture":
-        names = _prosthesis_names(db)
-        replays = [r for r in db.scalars(select(Trial).where(Trial.source == "simulated", Trial.subject_id == t.subject_id)
-                                         .options(selectinload(Trial.subject), selectinload(Trial.prosthesis))
-                                         .order_by(Trial.id.desc()))
-                   if (r.meta or {}).get("capture_trial_id") == t.id]
-        seen: dict[tuple, data.Run] = {}
-        for r in replays:
-            seen.setdefault((r.prosthesis.slug if r.prosthesis else "", r.controller), data._run_from_trial(r, names))
-        order = {p.slug: i for i, p in enumerate(_prostheses(db, "hip"))}
-        runs = sorted(seen.values(), key=lambda r: (order.get(r.prosthesis, 99), r.controller != "ann"))
-        out["replays"] = simulated_grid(runs) if runs else None
-    return out
+    doc = dashboard.trials_document(db, **filters, offset=offset)
+    return render(request, "trials.html", viewer, offset=offset, filters=filters, **doc)
 
 
 @router.get("/trials/{trial_id}")
 def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageViewer):
     from frontend import cache
 
-    version = cache.data_version(db)
-    t = _trial(db, trial_id)
-    doc = trial_document(db, t)
-    pending = None
-    if t.analysis is None and t.analysis_job_id is not None:
-        job = db.get(Job, t.analysis_job_id)
-        if job is not None and job.status in ("queued", "running", "failed"):
-            pending = job_service.job_document(db, job, with_result=False)
-    figs = cache.figures(version, ("trial", t.id), lambda: panels.trial_figures(db, t))
-    producer = db.get(Job, t.produced_by_job_id) if t.produced_by_job_id else None
-    return render(request, "trial.html", viewer, trial=t, doc=doc, analysis=t.analysis, pending=pending,
-                  figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=producer,
-                  prosthetic_side=data.prosthetic_side(t), bypass=panels.bypass_result(db, t),
-                  has_3d=any(s.name in THREE_D_STREAMS for s in t.streams), related=_related(db, t),
+    version = dashboard.data_version(db)
+    page = dashboard.trial_page_document(db, trial_id)
+    t, related = page["trial"], page["related"]
+    runs = related.pop("replay_runs")
+    related["replays"] = simulated_grid(runs) if runs else None
+    figs = cache.figures(version, ("trial", t.id), lambda: panels.trial_figures(db, t, bypass=page["bypass"]))
+    return render(request, "trial.html", viewer, trial=t, doc=page["doc"], analysis=t.analysis, pending=page["pending"],
+                  figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=page["producer"],
+                  prosthetic_side=data.prosthetic_side(t), bypass=page["bypass"],
+                  has_3d=any(s.name in THREE_D_STREAMS for s in t.streams), related=related,
                   marks=panels.trial_marks(db, t))
 
 
@@ -485,7 +331,7 @@ def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageV
 def trial_report(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageViewer):
     from frontend.reports import trial_report_html
 
-    t = _trial(db, trial_id)
+    t = dashboard.trial_row(db, trial_id)
     html = trial_report_html(db, t, viewer.user)
     audit(db, viewer.user, "export", "trial_report", t.id, {}, request)
     db.commit()
@@ -508,21 +354,9 @@ def _kinds_for(viewer) -> list[dict]:
 def jobs_page(request: Request, db: SessionDep, viewer: PageViewer,
               status: Annotated[str, Query(max_length=20)] = "", kind: Annotated[str, Query(max_length=32)] = "",
               offset: Annotated[int, Query(ge=0, le=2_147_483_647)] = 0):
-    stmt = select(Job).where(Job.parent_id.is_(None)).order_by(Job.id.desc())
-    if status in STATUS_LABEL:
-        stmt = stmt.where(Job.status == status)
-    if kind:
-        stmt = stmt.where(Job.kind == kind)
-    total = db.scalar(select(func.count()).select_from(stmt.order_by(None).subquery())) or 0
-    items = [job_service.job_document(db, j, with_result=False) for j in db.scalars(stmt.limit(50).offset(offset))]
-    return render(request, "jobs.html", viewer, items=items, total=total, offset=offset, status=status, kind=kind,
-                  kinds=_kinds_for(viewer), all_kinds=sorted(k["kind"] for k in job_service.kinds_document()))
-
-
-def _reference_options(db) -> list[dict]:
-    from backend.services.references import list_references
-
-    return [{"value": r["id"], "label": f"{r['name']} ({r['id']})"} for r in list_references(db)]
+    doc = dashboard.jobs_document(db, status=status, kind=kind, offset=offset)
+    return render(request, "jobs.html", viewer, items=doc["items"], total=doc["total"], offset=offset, status=status,
+                  kind=kind, kinds=_kinds_for(viewer), all_kinds=sorted(k["kind"] for k in job_service.kinds_document()))
 
 
 @router.get("/jobs/new")
@@ -536,55 +370,19 @@ def job_new_page(request: Request, db: SessionDep, viewer: PageViewer, kind: Ann
         values = json.loads(prefill) if prefill else {}
     except ValueError:
         values = {}
-    models = list(db.scalars(select(TrainedModel).order_by(TrainedModel.id.desc()).limit(300)))
-    options = {
-        "subjects": [{"value": s.code, "label": f"{s.code} ({s.group}{', ' + s.amputation if s.amputation != 'none' else ''})"}
-                     for s in db.scalars(select(Subject).order_by(Subject.code))],
-        "capture_subjects": [{"value": s.code, "label": f"{s.code} ({s.group}{', ' + s.amputation if s.amputation != 'none' else ''})"}
-                             for s in db.scalars(select(Subject).where(Subject.id.in_(
-                                 select(Trial.subject_id).where(Trial.source == "capture"))).order_by(Subject.code))],
-        "hips": [{"value": p.slug, "label": p.name} for p in _prostheses(db, "hip")],
-        # simulate also takes knees, the OSL knee–ankle and a foot alone (issue 14)
-        "rig_prostheses": [{"value": p.slug, "label": f"{p.name} ({p.component})"}
-                           for c in ("hip", "knee", "knee-ankle", "foot") for p in _prostheses(db, c)],
-        "captures": [{"value": t.id, "label": f"trial {t.id}: {t.subject.code}, {t.speed_mps or '?'} m/s"}
-                     for t in db.scalars(select(Trial).where(Trial.source == "capture")
-                                         .options(selectinload(Trial.subject)).order_by(Trial.id.desc()).limit(300))],
-        "trials": [{"value": t.id, "label": f"trial {t.id}: {t.subject.code}, {t.source}"}
-                   for t in db.scalars(select(Trial).options(selectinload(Trial.subject)).order_by(Trial.id.desc()).limit(300))],
-        "models": [{"value": m.id, "label": f"model {m.id}: {m.kind} network"} for m in models],
-        "models_equilibrium": [{"value": m.id, "label": f"model {m.id}: equilibrium-angle network"}
-                               for m in models if m.kind == "equilibrium"],
-        "models_impedance": [{"value": m.id, "label": f"model {m.id}: impedance network"}
-                             for m in models if m.kind == "impedance"],
-        "benchmarks": [{"value": b.id, "label": f"benchmark {b.id}: {b.name}"} for b in db.scalars(select(Benchmark))],
-        "references": _reference_options(db),
-        "benchmark_subjects": [{"value": c, "label": c} for c in db.scalars(
-            select(Subject.code).where(Subject.id.in_(select(Trial.subject_id).where(Trial.source == "benchmark")))
-            .order_by(Subject.code))],
-        "benchmark_trials": [{"value": t.id, "label": f"trial {t.id}: {t.subject.code}, {t.speed_mps or '?'} m/s"}
-                             for t in db.scalars(select(Trial).where(Trial.source == "benchmark")
-                                                 .options(selectinload(Trial.subject)).order_by(Trial.id).limit(500))],
-    }
-    return render(request, "job_new.html", viewer, kinds=kinds, chosen=chosen, options=options, prefill=values)
+    return render(request, "job_new.html", viewer, kinds=kinds, chosen=chosen, options=dashboard.job_form_options(db),
+                  prefill=values)
 
 
 @router.get("/jobs/{job_id}")
 def job_page(job_id: IdPath, request: Request, db: SessionDep, viewer: PageViewer):
-    from backend.db.models import JobLog
-
-    job = db.get(Job, job_id)
-    if job is None:
-        raise Problem(404, f"job {job_id} does not exist")
-    doc = job_service.job_document(db, job)
-    logs = list(db.scalars(select(JobLog).where(JobLog.job_id == job_id).order_by(JobLog.seq).limit(2000)))
-    children = [job_service.job_document(db, c, with_result=False)
-                for c in db.scalars(select(Job).where(Job.parent_id == job_id).order_by(Job.id))]
-    may_cancel = job.status in ("queued", "running") and (job.submitted_by == viewer.user.id or viewer.can("researcher"))
-    submitter = db.get(User, job.submitted_by).email if job.submitted_by and db.get(User, job.submitted_by) else "–"
-    return render(request, "job.html", viewer, job=doc, logs=logs, children=children, may_cancel=may_cancel,
-                  names=_prosthesis_names(db),
-                  submitter=submitter, result_json=json.dumps(doc["result"], indent=2, default=str) if doc["result"] else "",
+    page = dashboard.job_page_document(db, job_id)
+    doc = page["job"]
+    may_cancel = doc["status"] in ("queued", "running") and (doc["submitted_by"] == viewer.user.id
+                                                             or viewer.can("researcher"))
+    return render(request, "job.html", viewer, job=doc, logs=page["logs"], children=page["children"],
+                  may_cancel=may_cancel, names=page["names"], submitter=page["submitter"],
+                  result_json=json.dumps(doc["result"], indent=2, default=str) if doc["result"] else "",
                   links=_result_links(doc))
 
 
@@ -608,21 +406,17 @@ def _result_links(doc: dict) -> list[tuple[str, str]]:
 def models_page(request: Request, db: SessionDep, viewer: PageViewer):
     from frontend.models_view import paper_comparison
 
-    models = list(db.scalars(select(TrainedModel).options(selectinload(TrainedModel.artifacts))
-                             .order_by(TrainedModel.id.desc()).limit(200)))
-    items = [model_document(m) for m in models]
-    n_benchmarks = db.scalar(select(func.count()).select_from(Benchmark)) or 0
-    return render(request, "models.html", viewer, items=items, paper=paper_comparison(db, models) if models else [],
-                  n_benchmarks=n_benchmarks)
+    doc = dashboard.models_document(db)
+    return render(request, "models.html", viewer, items=doc["items"],
+                  paper=paper_comparison(db, doc["models"]) if doc["models"] else [], n_benchmarks=doc["n_benchmarks"])
 
 
 @router.get("/models/{model_id}")
 def model_page(model_id: IdPath, request: Request, db: SessionDep, viewer: PageViewer):
+    from backend.services.model_documents import model_document
     from frontend.models_view import model_view
 
-    m = db.get(TrainedModel, model_id, options=[selectinload(TrainedModel.artifacts)])
-    if m is None:
-        raise Problem(404, f"model {model_id} does not exist")
+    m = dashboard.model_row(db, model_id)
     doc = model_document(m)
     view = model_view(db, m, doc)
     return render(request, "model.html", viewer, model=doc, **view)
@@ -632,31 +426,23 @@ def model_page(model_id: IdPath, request: Request, db: SessionDep, viewer: PageV
 
 @router.get("/studies")
 def studies_page(request: Request, db: SessionDep, viewer: PageViewer):
-    items = [job_service.job_document(db, j, with_result=True)
-             for j in db.scalars(select(Job).where(Job.kind == "study").order_by(Job.id.desc()).limit(100))]
-    return render(request, "studies.html", viewer, items=items, names=_prosthesis_names(db))
+    return render(request, "studies.html", viewer, **dashboard.studies_document(db))
 
 
-def _study(db, job_id: int) -> Job:
-    job = db.get(Job, job_id)
-    if job is None or job.kind != "study":
-        raise Problem(404, f"study {job_id} does not exist")
-    return job
-
-
-def study_context(db, job: Job) -> dict:
+def study_context(db, job) -> dict:
+    """What a study's page and report show: its job document, runs, figures and tables."""
     from frontend import cache
 
-    version = cache.data_version(db)
-    db.refresh(job)
-    runs = panels.by_speed(data.study_runs(db, job)) if job.result else []
+    version = dashboard.data_version(db)
+    doc = dashboard.study_document(db, job)
+    runs = panels.by_speed(doc["runs"])
     figs = []
     if runs:
         key = ("study", job.id, tuple(r.trial.id for r in runs if r.trial))
         figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, "ann"))
-    names = _prosthesis_names(db)
+    names = doc["names"]
     params = job.params or {}
-    return {"study": job_service.job_document(db, job), "runs": runs, "figures": figs,
+    return {"study": doc["study"], "runs": runs, "figures": figs,
             "table": panels.interface_table(runs, "ann"), "table_position": panels.interface_table(runs, "position"),
             "si_rows": panels.si_table(runs, "ann"), "si_rows_position": panels.si_table(runs, "position"),
             "reductions": panels.reductions(runs, job.result), "paper": panels.PAPER_REDUCTION_1MPS,
@@ -668,7 +454,7 @@ def study_context(db, job: Job) -> dict:
 
 @router.get("/studies/{job_id}")
 def study_page(job_id: IdPath, request: Request, db: SessionDep, viewer: PageViewer):
-    job = _study(db, job_id)
+    job = dashboard.study_job(db, job_id)
     return render(request, "study.html", viewer, **study_context(db, job))
 
 
@@ -676,7 +462,7 @@ def study_page(job_id: IdPath, request: Request, db: SessionDep, viewer: PageVie
 def study_report(job_id: IdPath, request: Request, db: SessionDep, viewer: PageViewer):
     from frontend.reports import study_report_html
 
-    job = _study(db, job_id)
+    job = dashboard.study_job(db, job_id)
     html = study_report_html(db, job, viewer.user)
     audit(db, viewer.user, "export", "study_report", job.id, {}, request)
     db.commit()

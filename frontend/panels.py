@@ -5,8 +5,6 @@ from __future__ import annotations
 
 from typing import Any
 
-from sqlalchemy.orm import Session
-
 from frontend import data
 from frontend.data import PARAMETER_LABELS, Run, controller_name, prosthetic_side
 from frontend.figures import PALETTE, Curve, Figure, Panel, cycle_panels, interface_figure, rmse_figure, \
@@ -15,6 +13,8 @@ from frontend.figures import PALETTE, Curve, Figure, Panel, cycle_panels, interf
 KINEMATICS = ("hip_angle", "hip_velocity", "hip_moment", "knee_angle")
 WRENCH = (("fx_n", "fx", "N"), ("fy_n", "fy", "N"), ("fz_n", "fz", "N"),
           ("tx_nm", "τx", "N·m"), ("ty_nm", "τy", "N·m"), ("tz_nm", "τz", "N·m"))
+Session = Any  # the request's database session, handed on to the services
+
 SIDE_COLOUR = {"prosthetic": PALETTE[1], "intact": PALETTE[0], "left": PALETTE[1], "right": PALETTE[0]}
 
 
@@ -38,12 +38,9 @@ def trial_symmetry(trial) -> list[dict]:
 
 def bypass_result(db: Session, trial) -> dict | None:
     """The result of the bypass job that produced this trial, if one did."""
-    from backend.db.models import Job
+    from backend.services.dashboard import bypass_result
 
-    if trial.produced_by_job_id is None:
-        return None
-    job = db.get(Job, trial.produced_by_job_id)
-    return job.result if job is not None and job.kind == "bypass" and job.result else None
+    return bypass_result(db, trial)
 
 
 def _ref_caption(refs: dict[str, object], reference) -> str:
@@ -66,15 +63,20 @@ def _symmetry_name(trial) -> str:
     return f"{trial.subject.code if trial.subject else 'trial'}, trial {trial.id}"
 
 
-def trial_figures(db: Session, trial) -> list[Figure]:
+_LOOK_UP = object()
+
+
+def trial_figures(db: Session, trial, bypass: Any = _LOOK_UP) -> list[Figure]:
     """The clinical plots first (GRF and SI against the able-bodied reference, kinematics), then the
-    robot's (interface wrench, tracking error)."""
+    robot's (interface wrench, tracking error). ``bypass``: the result of the bypass test that produced
+    the trial, where the caller has it (looked up otherwise)."""
     from frontend.figures import bypass_figure
 
     figs: list[Figure] = []
     pside = prosthetic_side(trial)
     speed = trial.speed_mps
-    bypass = bypass_result(db, trial)
+    if bypass is _LOOK_UP:
+        bypass = bypass_result(db, trial)
     if bypass and bypass.get("median_cycles"):
         figs.append(bypass_figure("bypass-cycles", bypass["median_cycles"]))
     cycles = data.trial_cycles(db, trial)
@@ -286,7 +288,8 @@ def interface_table(runs: list[Run], controller: str | None = None) -> dict[str,
 
 
 def reductions(runs: list[Run], study_result: dict | None = None) -> list[dict]:
-    """ANN against direct position control: % reduction of the RMSE per axis (study's own table when given)."""
+    """ANN against direct position control: % reduction of the RMSE per axis, the study's own table when
+    given, else formed from the runs by the study's rule (``gse.sim.reduction_rows``)."""
     slug_order: dict[tuple, int] = {}
     for r in runs:
         slug_order.setdefault(r.arm, len(slug_order))
@@ -298,27 +301,11 @@ def reductions(runs: list[Run], study_result: dict | None = None) -> list[dict]:
     def key(row: dict):
         return round(float(row["speed_mps"]), 2), slug_order.get(arm(row), 99)
 
-    if study_result and study_result.get("reductions"):
-        names = {r.arm: r.prosthesis_name for r in runs}
-        return sorted(({**row, "prosthesis_name": names.get(arm(row), row["prosthesis"])}
-                       for row in study_result["reductions"]), key=key)
-    by = {(r.arm, round(r.speed_mps, 2), r.controller): r for r in runs}
-    out = []
-    for (a, s, c), r in sorted(by.items()):
-        if c != "ann" or (a, s, "position") not in by:
-            continue
-        b = by[(a, s, "position")]
-        p = r.prosthesis
-        tp, tb = r.metrics.get("tracking") or {}, b.metrics.get("tracking") or {}
-        if not tp or not tb:
-            continue
-        pos = {a: 100.0 * (1 - tp["position_rmse_m"][a] / tb["position_rmse_m"][a]) for a in "xyz"}
-        vel = {a: 100.0 * (1 - tp["velocity_rmse_mps"][a] / tb["velocity_rmse_mps"][a]) for a in "xyz"}
-        out.append({"prosthesis": p, **({"models": {"equilibrium": r.models[0], "impedance": r.models[1]}}
-                                        if r.models else {}),
-                    "prosthesis_name": r.prosthesis_name, "speed_mps": s, "position_percent": pos,
-                    "velocity_percent": vel, "p_value": None})
-    return sorted(out, key=key)
+    from gse.sim import reduction_rows
+
+    rows = (study_result or {}).get("reductions") or reduction_rows([r.as_metrics() for r in runs])
+    names = {r.arm: r.prosthesis_name for r in runs}
+    return sorted(({**row, "prosthesis_name": names.get(arm(row), row["prosthesis"])} for row in rows), key=key)
 
 
 PAPER_REDUCTION_1MPS = {"position": {"x": 45.2, "y": 37.1, "z": 39.3}, "velocity": {"x": 38.9, "y": 27.6, "z": 40.5}}
@@ -397,10 +384,7 @@ def leg_rows(runs: list[Run], names: dict[str, str]) -> dict:
     from gse.osl.conversion import PAPER_BYPASS_RMSD_DEG
     from gse.sim._study import leg_table
 
-    table = leg_table([{**r.metrics, "prosthesis": r.prosthesis, "speed_mps": r.speed_mps, "controller": r.controller,
-                        "symmetry": r.symmetry, "trial_id": r.trial.id if r.trial else None,
-                        **({"models": {"equilibrium": r.models[0], "impedance": r.models[1]}} if r.models else {})}
-                       for r in runs])
+    table = leg_table([r.as_metrics() for r in runs])
     paper = {j: list(v) for j, v in PAPER_BYPASS_RMSD_DEG.items()}
     return leg_comparison({"leg_table": table, "paper": {"osl_bypass_rmsd_deg": paper}}, names)
 

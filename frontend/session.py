@@ -7,14 +7,14 @@ uses the same session records, audit events and CSRF token as ``/api/v1/auth/log
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Annotated
+from typing import Annotated, Any
 from urllib.parse import quote
 
 from fastapi import Depends, Request
 
 from backend.auth import SESSION_COOKIE, SessionDep, role_at_least, session_for_cookie
-from backend.db.models import User
-from backend.db.session import release_connection
+from backend.services import dashboard
+from backend.services.connections import release
 
 
 class LoginRequired(Exception):
@@ -26,7 +26,7 @@ class LoginRequired(Exception):
 class Viewer:
     """The logged-in user of a page request and the session's CSRF token (for forms and fetch)."""
 
-    user: User
+    user: Any  # the user's row (backend.db.models.User)
     csrf: str
 
     def can(self, minimum: str) -> bool:
@@ -40,9 +40,9 @@ class Viewer:
 def _page_viewer(request: Request, db: SessionDep) -> Viewer:
     try:
         ws = session_for_cookie(db, request.cookies.get(SESSION_COOKIE))
-        user = db.get(User, ws.user_id) if ws is not None else None
+        user = dashboard.user(db, ws.user_id) if ws is not None else None
     finally:
-        release_connection(db)
+        release(db)
     if ws is None or user is None or not user.active:
         target = request.url.path + (f"?{request.url.query}" if request.url.query else "")
         raise LoginRequired(target)

@@ -14,17 +14,10 @@ from backend.db.models import Benchmark, ModelArtifact, TrainedModel
 from backend.errors import Problem, not_found
 from backend.routers.common import IdPath, LimitQ, OffsetQ, ReleasingRoute, paginate
 from backend.schemas import BenchmarkOut, ModelOut, Page
+from backend.services.model_documents import model_document
 from backend.storage import get_store
 
 router = APIRouter(route_class=ReleasingRoute, tags=["models"])
-
-
-def model_document(m: TrainedModel) -> dict:
-    return {"id": m.id, "kind": m.kind, "name": m.name, "architecture": m.architecture,
-            "trainable_parameters": m.trainable_parameters, "metrics": m.metrics,
-            "normalization": m.normalization, "lineage": m.lineage, "hyperparameters": m.hyperparameters,
-            "code_version": m.code_version, "artifacts": [a.name for a in m.artifacts], "job_id": m.job_id,
-            "created_at": m.created_at}
 
 
 def _get_model(db, model_id: int) -> TrainedModel:

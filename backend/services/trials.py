@@ -215,9 +215,14 @@ def delete_trial_artifacts(store: ArtifactStore, prefix: str) -> None:
         store.delete_prefix(prefix)
 
 
-def trial_document(db: Session, trial: Trial) -> dict[str, Any]:
-    status = None
-    if trial.analysis_job_id is not None:
+_LOOK_UP = object()
+
+
+def trial_document(db: Session, trial: Trial, *, analysis_status: Any = _LOOK_UP) -> dict[str, Any]:
+    """The trial as the API shows it; ``analysis_status``: its analysis job's status where the caller
+    has looked it up already (:func:`trial_documents`), else it is looked up here."""
+    status = None if analysis_status is _LOOK_UP else analysis_status
+    if analysis_status is _LOOK_UP and trial.analysis_job_id is not None:
         status = db.scalar(select(Job.status).where(Job.id == trial.analysis_job_id))
     return {
         "id": trial.id,
@@ -242,3 +247,11 @@ def trial_document(db: Session, trial: Trial) -> dict[str, Any]:
                         for e in (trial.meta or {}).get("file_events") or []],
         "created_at": trial.created_at,
     }
+
+
+def trial_documents(db: Session, trials: Iterable[Trial]) -> list[dict[str, Any]]:
+    """:func:`trial_document` of each trial, their analyses' statuses read in one query (not one each)."""
+    trials = list(trials)
+    ids = sorted({t.analysis_job_id for t in trials if t.analysis_job_id is not None})
+    status = dict(db.execute(select(Job.id, Job.status).where(Job.id.in_(ids))).all()) if ids else {}
+    return [trial_document(db, t, analysis_status=status.get(t.analysis_job_id)) for t in trials]

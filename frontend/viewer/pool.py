@@ -91,45 +91,38 @@ def trial_title(trial) -> str:
 
 
 def load_motion(trial_id: int) -> tuple[Motion, str]:
-    """Read a trial's streams from the store and turn them into a Motion (in a worker thread)."""
-    from sqlalchemy.orm import selectinload
-
-    from backend.db.models import Job, Trial
-    from backend.db.session import session_scope
+    """Read a trial's rows (the session closed at once), then its streams from the store, and turn
+    them into a Motion (in a worker thread)."""
+    from backend.services.errors import NotFound
     from backend.services.streams import load_recording
+    from backend.services.viewer import trial_for_view
     from backend.storage import get_store
 
-    with session_scope() as db:
-        trial = db.get(Trial, trial_id, options=[selectinload(Trial.streams), selectinload(Trial.subject),
-                                                 selectinload(Trial.prosthesis)])
-        if trial is None:
-            raise TrialNotFound(f"trial {trial_id} does not exist")
-        title = trial_title(trial)
-        recording = load_recording(get_store(), trial, names=list(NEEDED_STREAMS))
-        if trial.source != "simulated" or "robot_joint_positions" not in recording.streams:
-            return capture_motion(recording, kind=trial.source), title
-        result = {}
-        if trial.produced_by_job_id is not None:
-            job = db.get(Job, trial.produced_by_job_id)
-            result = (job.result or {}) if job is not None else {}
-        leg = result.get("leg") or (trial.meta or {}).get("leg") or {}
-        hip_entry = None
-        if trial.prosthesis is not None:
-            from backend.services.prostheses import prosthesis_entry
-
-            hip_entry = prosthesis_entry(trial.prosthesis)
+    try:
+        view = trial_for_view(trial_id)
+    except NotFound as exc:
+        raise TrialNotFound(exc.detail) from None
+    trial = view.trial
+    title = trial_title(trial)
+    recording = load_recording(get_store(), trial, names=list(NEEDED_STREAMS))
+    if trial.source != "simulated" or "robot_joint_positions" not in recording.streams:
+        return capture_motion(recording, kind=trial.source), title
+    leg = view.result.get("leg") or (trial.meta or {}).get("leg") or {}
     column, length = _leg_sizes(recording, leg)
     knee_free = "knee_flexion_l" in (recording.streams["joint_angles"].channels
                                      if "joint_angles" in recording.streams else [])
-    geometry = leg_geometry(hip_entry, leg_length_m=length, knee_free=knee_free) if hip_entry else None
+    geometry = leg_geometry(view.prosthesis, leg_length_m=length, knee_free=knee_free) if view.prosthesis else None
     return simulated_motion(recording, column_height_m=column, geometry=geometry), title
 
 
 def _leg_sizes(recording, leg: dict) -> tuple[float, float]:
-    """Column height and leg length (m): the run's own when stored, else the sizing rule of gse.sim."""
+    """Column height and leg length (m): the run's own when stored (every run stores them), else by the
+    core's rule (``gse.sim.sized_leg_length_m``, ``gse.sim.column_height_m``) from the replayed pelvis's
+    mean height, its rise at mid-stance taken as 0 (the streams do not carry it), and the default leg
+    length where that is no pelvis height."""
     from gse.prosthesis import LEG_ASSUMPTIONS
     from gse.robot import PTSR
-    from gse.sim import SIM_ASSUMPTIONS
+    from gse.sim import SIM_ASSUMPTIONS, column_height_m, sized_leg_length_m
 
     robot = PTSR()
     length = leg.get("leg_length_m")
@@ -137,10 +130,12 @@ def _leg_sizes(recording, leg: dict) -> tuple[float, float]:
     if length is None:
         ref = recording.streams.get("pelvis_position_reference") or recording.streams.get("pelvis_position")
         zmean = float(ref.data[:, 2].mean()) if ref is not None else 0.0
-        length = zmean - robot.sensor_thickness_m if 0.6 < zmean < 1.3 else LEG_ASSUMPTIONS["leg_length_m"]["value"]
+        length = sized_leg_length_m(zmean, robot=robot)
+        if length is None:
+            length = LEG_ASSUMPTIONS["leg_length_m"]["value"]
     if column is None:
         preload = SIM_ASSUMPTIONS.get("preload_m", {}).get("value", 0.0)
-        column = robot.sensor_thickness_m + length - preload - robot.home_height_m
+        column = column_height_m(robot, length, preload_m=preload)
     return float(column), float(length)
 
 

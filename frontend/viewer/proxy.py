@@ -20,10 +20,9 @@ from fastapi.responses import RedirectResponse, Response
 from starlette.websockets import WebSocketDisconnect
 
 from backend.auth import SESSION_COOKIE, Viewer, role_at_least, session_for_cookie
-from backend.db.models import User
-from backend.db.session import session_scope
 from backend.errors import Problem
-from backend.routers.common import IdPath, ReleasingRoute
+from backend.routes import IdPath, ReleasingRoute
+from backend.services.viewer import active_user
 from frontend.safety import add_nonce_to_scripts, request_nonce, viewer_policy
 from frontend.viewer.pool import SECRET_HEADER, VIEW_SECRET, TooManyViewers, TrialNotFound, ViewerPool
 
@@ -45,16 +44,11 @@ async def _entry(request_app, trial_id: int, user_id: int | None = None):
         raise Problem(429, str(exc), headers={"Retry-After": "60"}) from None
 
 
-def _ws_user(websocket: WebSocket) -> User | None:
-    with session_scope() as db:
-        ws = session_for_cookie(db, websocket.cookies.get(SESSION_COOKIE))
-        if ws is None:
-            return None
-        user = db.get(User, ws.user_id)
-        if user is None or not user.active or not role_at_least(user.role, "viewer"):
-            return None
-        db.expunge(user)
-        return user
+def _ws_user(websocket: WebSocket):
+    """The logged-in user (viewer or higher) of the WebSocket's session cookie, or None."""
+    cookie = websocket.cookies.get(SESSION_COOKIE)
+    user = active_user(lambda db: session_for_cookie(db, cookie))
+    return user if user is not None and role_at_least(user.role, "viewer") else None
 
 
 def _same_origin(websocket: WebSocket) -> bool:

@@ -4,6 +4,7 @@
 - Services, the parameter checks, the runner and the job kinds raise domain errors
   (``backend.services.errors``) and import nothing HTTP: no FastAPI or Starlette, no
   ``backend.errors`` (the API edge's mapping), no routers, no pages.
+- The dashboard (``frontend``) renders what the services give it: it imports no router.
 - Only ``backend/services``, ``backend/db`` and ``migrations`` talk to the database (SQLAlchemy, the ORM
   models, sessions). ``DATABASE_DEBT`` lists the modules that still do and have yet to move behind a
   service; it may only shrink: a module that no longer needs its entry fails the test until removed.
@@ -22,9 +23,7 @@ DATABASE_HOMES = ("backend/services/", "backend/db/", "migrations/")
 DATABASE_DEBT: set[str] = {
     "backend/auth.py", "backend/cli.py", "backend/routers/auth.py", "backend/routers/common.py",
     "backend/routers/jobs.py", "backend/routers/models.py", "backend/routers/subjects.py", "backend/routers/system.py",
-    "backend/routers/trials.py", "frontend/cache.py", "frontend/data.py", "frontend/manage.py",
-    "frontend/models_view.py", "frontend/pages.py", "frontend/panels.py", "frontend/session.py",
-    "frontend/viewer/pool.py", "frontend/viewer/proxy.py", "workers/kinds/analyze.py", "workers/kinds/importer.py",
+    "backend/routers/trials.py", "workers/kinds/analyze.py", "workers/kinds/importer.py",
     "workers/kinds/osl.py", "workers/kinds/simulate.py", "workers/kinds/study.py", "workers/lifecycle.py",
     "workers/params.py", "workers/reaper.py", "workers/runner.py", "workers/study_evaluation.py",
 }
@@ -67,6 +66,11 @@ def test_the_science_core_knows_nothing_of_the_web_the_database_or_the_jobs():
 
 def test_services_checks_runner_and_kinds_import_nothing_http():
     bad = {_rel(p): h for p in _modules("backend/services", "workers") if (h := _hits(_imports(p), HTTP))}
+    assert not bad, bad
+
+
+def test_the_dashboard_imports_no_router():
+    bad = {_rel(p): h for p in _modules("frontend") if (h := _hits(_imports(p), ("backend.routers",)))}
     assert not bad, bad
 
 
