@@ -16,6 +16,7 @@ import numpy as np
 
 from backend.services.runs import CONTROLLER_LABELS, PARAMETER_LABELS, QUANTITY_LABELS, Run, arm_name, \
     controller_name, run_from_trial
+from backend.services.streams import cycles_key
 from backend.storage import get_store
 
 __all__ = ["CONTROLLER_LABELS", "PARAMETER_LABELS", "QUANTITY_LABELS", "Run", "arm_name", "controller_name",
@@ -65,7 +66,7 @@ def trial_cycles(db: Session, trial: Trial) -> dict[str, dict[str, dict]]:
         return hit[1]
     store = get_store()
     out: dict[str, dict[str, dict]] = {}
-    path = f"trials/{trial.id}/cycles.json"
+    path = cycles_key(trial.store_prefix)  # where the analysis wrote them
     if trial.analysis is not None and store.exists(path):
         out = json.loads(store.read_bytes(path))
     out = _complete_cycles(trial, out)

@@ -115,3 +115,9 @@ def _jsonable(v: Any) -> bool:
         return True
     except (TypeError, ValueError):
         return False
+
+
+def cycles_key(prefix: str) -> str:
+    """Where a trial's analysis stores its cycle bands (``{quantity: {side: band}}``), under the trial's
+    store prefix (``workers/kinds/analyze.py`` writes it; the dashboard and the API read it)."""
+    return f"{prefix}/cycles.json"
