@@ -59,15 +59,6 @@ def refused(exc: NotAuthenticated) -> Problem:
     return Problem(401, exc.detail)
 
 
-def check_login(db: Session, request: Request | None, email: str, password: str, via: str) -> User:
-    """The user these credentials belong to, or Problem 401 (429 while throttled); see
-    ``backend.services.users.check_credentials``."""
-    try:
-        return check_credentials(db, email, password, ip=client_ip(request), via=via)
-    except NotAuthenticated as exc:
-        raise refused(exc) from None
-
-
 # --- database session dependency -------------------------------------------------------------
 
 SessionDep = Annotated[Session, Depends(request_session)]

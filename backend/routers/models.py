@@ -11,7 +11,6 @@ from backend.auth import Researcher, SessionDep, Viewer, client_ip
 from backend.routers.common import IdPath, LimitQ, OffsetQ, ReleasingRoute
 from backend.schemas import BenchmarkOut, ModelOut, Page
 from backend.services import models as model_service
-from backend.services.models import model_document  # noqa: F401  (re-exported: the dashboard's pages use it)
 from backend.storage import get_store
 
 router = APIRouter(route_class=ReleasingRoute, tags=["models"])

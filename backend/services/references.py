@@ -18,6 +18,7 @@ from sqlalchemy.orm import Session, selectinload
 
 from backend.db.models import GaitReference, Subject, Trial
 from backend.services.errors import Invalid, NotFound
+from backend.services.streams import cycles_key
 from backend.storage import get_store
 
 LAB_PREFIX = "lab-"
@@ -110,7 +111,7 @@ def reference_for(db: Session, trial: Trial, reference_id: str | None = None):
 def _trial_bands(trial: Trial) -> dict[str, dict]:
     """A capture's bands, both sides pooled, in the references' display units (per kg where so shown)."""
     store = get_store()
-    path = f"{trial.store_prefix}/cycles.json"
+    path = cycles_key(trial.store_prefix)
     if not store.exists(path):
         return {}
     cycles = json.loads(store.read_bytes(path))

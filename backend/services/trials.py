@@ -38,6 +38,7 @@ from backend.services.errors import (
     UnsupportedFormat,
 )
 from backend.services.streams import (
+    cycles_key,
     export_stream,
     recording_meta,
     store_streams,
@@ -424,7 +425,7 @@ def analysis_pending(db: Session, t: Trial) -> dict[str, Any] | None:
 def cycle_band(t: Trial, stream: str, side: str) -> dict[str, Any]:
     """The mean ± SD band of ``stream`` over the trial's gait cycles on ``side`` (``NotFound`` when the
     trial has no curves, or none of that quantity and side)."""
-    key = f"{t.store_prefix}/cycles.json"
+    key = cycles_key(t.store_prefix)
     store = get_store()
     if not store.exists(key):
         raise NotFound(f"trial {t.id} has no cycle curves")

@@ -194,7 +194,6 @@ def build_leg(hip: dict, knee: dict, foot: dict, *, leg_length_m: float | None =
                    (m_knee, np.array([0.0, -thigh_len, 0.0]), np.diag([1.0, 0.6, 1.0]) * m_knee * 0.05 ** 2 / 2)]
     foot_com_local = np.array([0.04, -ankle_h + 0.035, 0.0])  # relative to the ankle, frame H orientation
     foot_I = np.diag([0.08 ** 2 + 0.05 ** 2, 0.26 ** 2 + 0.09 ** 2, 0.26 ** 2 + 0.05 ** 2]) * m_foot / 12
-    heel, toe = float(sim_value(foot, "heel_x_m")), float(sim_value(foot, "toe_x_m"))
     sole = sole_points(foot)  # (n, 3): x forward of the ankle, height above the lowest point, stiffness factor
     if not free:
         ya = -thigh_len - shank_len  # ankle in H

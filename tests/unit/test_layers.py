@@ -4,9 +4,10 @@
 - Services, the parameter checks, the runner and the job kinds raise domain errors
   (``backend.services.errors``) and import nothing HTTP: no FastAPI or Starlette, no
   ``backend.errors`` (the API edge's mapping), no routers, no pages.
+- The dashboard (``frontend``) renders what the services give it: it imports no router.
 - Only ``backend/services``, ``backend/db`` and ``migrations`` talk to the database (SQLAlchemy, the ORM
-  models, sessions). ``DATABASE_DEBT`` lists the modules that still do and have yet to move behind a
-  service; it may only shrink: a module that no longer needs its entry fails the test until removed.
+  models, sessions). ``DATABASE_DEBT`` would list a module that still did, to be moved behind a
+  service; it is empty, and a module that no longer needs an entry fails the test until removed.
 """
 
 from __future__ import annotations
@@ -19,11 +20,7 @@ ROOT = Path(__file__).resolve().parents[2]
 HTTP = ("fastapi", "starlette", "backend.errors", "backend.routers", "backend.app", "frontend")
 DATABASE = ("sqlalchemy", "backend.db.models", "backend.db.session")
 DATABASE_HOMES = ("backend/services/", "backend/db/", "migrations/")
-DATABASE_DEBT: set[str] = {
-    "frontend/cache.py", "frontend/data.py", "frontend/manage.py",
-    "frontend/models_view.py", "frontend/pages.py", "frontend/panels.py", "frontend/session.py",
-    "frontend/viewer/pool.py", "frontend/viewer/proxy.py",
-}
+DATABASE_DEBT: set[str] = set()
 # catching the database's errors (the API edge maps "busy" to 503) and closing a forked worker's
 # connections are not talking to it
 NOT_QUERIES = ("sqlalchemy.exc", "backend.db.session.dispose_all")
@@ -63,6 +60,11 @@ def test_the_science_core_knows_nothing_of_the_web_the_database_or_the_jobs():
 
 def test_services_checks_runner_and_kinds_import_nothing_http():
     bad = {_rel(p): h for p in _modules("backend/services", "workers") if (h := _hits(_imports(p), HTTP))}
+    assert not bad, bad
+
+
+def test_the_dashboard_imports_no_router():
+    bad = {_rel(p): h for p in _modules("frontend") if (h := _hits(_imports(p), ("backend.routers",)))}
     assert not bad, bad
 
 

@@ -9,7 +9,7 @@ from __future__ import annotations
 import json
 
 from backend.services import job_data
-from backend.services.streams import load_recording
+from backend.services.streams import cycles_key, load_recording
 from workers.runner import JobContext, JobFailed
 
 
@@ -22,7 +22,7 @@ def run(ctx: JobContext, p) -> dict:
         if trial is None:
             raise JobFailed(f"trial {p.trial} does not exist")
         mass = trial.subject.mass_kg if trial.subject else None
-        key = f"{trial.store_prefix}/cycles.json"
+        key = cycles_key(trial.store_prefix)
         reference = reference_for(db, trial, getattr(p, "reference", None))
     ctx.progress(0.1, "reading streams")
     recording = load_recording(ctx.store, trial)  # the session is closed: no transaction held over file reads
