@@ -1,4 +1,4 @@
-"""A worker node's life: register and heartbeat its row, run a reaper, and note which job
+"""A worker node's life: register its row, run the reaper (which heartbeats the row), and note which job
 messages it has reserved (so the reaper can re-send them if the node dies)."""
 
 from __future__ import annotations
@@ -13,7 +13,6 @@ import time
 from celery.signals import task_received, worker_init, worker_ready, worker_shutdown
 
 from backend.services import job_engine
-from backend.settings import get_settings
 
 log = logging.getLogger("gse.worker")
 
@@ -23,20 +22,6 @@ _state: dict = {}
 
 def node_name() -> str:
     return os.environ.get(NODE_ENV) or f"{socket.gethostname()}:{os.getpid()}"
-
-
-class NodeHeartbeat(threading.Thread):
-    def __init__(self, name: str, interval_s: float):
-        super().__init__(daemon=True, name="gse-node-heartbeat")
-        self.node, self.interval_s = name, interval_s
-        self.stopped = threading.Event()
-
-    def run(self) -> None:
-        while not self.stopped.wait(self.interval_s):
-            try:
-                job_engine.node_seen(self.node)
-            except Exception:
-                log.warning("node heartbeat failed", exc_info=True)
 
 
 @worker_init.connect
@@ -49,22 +34,19 @@ def _on_init(**_kw) -> None:
 def _on_ready(sender=None, **_kw) -> None:
     from workers.reaper import ReaperThread
 
-    s = get_settings()
     name = node_name()
     queues = ",".join(sorted(q.name for q in sender.app.amqp.queues.consume_from.values())) if sender else ""
     concurrency = getattr(getattr(sender, "pool", None), "limit", None) or getattr(sender, "concurrency", 1) or 1
     job_engine.register_node(name, socket.gethostname(), os.getpid(), queues, int(concurrency))
-    beat = NodeHeartbeat(name, s.job_heartbeat_s)
-    beat.start()
-    reaper = ReaperThread()
+    reaper = ReaperThread(node=name)  # the reaper's passes and the node's heartbeat, one thread
     reaper.start()
-    _state.update(beat=beat, reaper=reaper, name=name)
+    _state.update(reaper=reaper, name=name)
     log.info("worker node %s registered (queues %s)", name, queues)
 
 
 @worker_shutdown.connect
 def _on_shutdown(**_kw) -> None:
-    for key in ("beat", "reaper"):
+    for key in ("reaper",):
         t = _state.get(key)
         if t is not None:
             t.stopped.set()

@@ -39,17 +39,35 @@ def reap_once(now: dt.datetime | None = None) -> dict[str, int]:
 
 
 class ReaperThread(threading.Thread):
-    def __init__(self, interval_s: float | None = None):
+    """The reaper's passes, every ``interval_s``; in a worker node it also writes the node's heartbeat
+    (``node``: its name) every ``job_heartbeat_s``, so a node has one housekeeping thread."""
+
+    def __init__(self, interval_s: float | None = None, node: str | None = None):
         super().__init__(daemon=True, name="gse-reaper")
-        self.interval_s = interval_s or get_settings().reaper_interval_s
+        s = get_settings()
+        self.interval_s = interval_s or s.reaper_interval_s
+        self.node, self.beat_s = node, s.job_heartbeat_s
         self.stopped = threading.Event()
 
     def run(self) -> None:
-        while not self.stopped.wait(self.interval_s):
-            try:
-                reap_once()
-            except Exception:  # the database may be down; try again next time
-                log.warning("reaper pass failed", exc_info=True)
+        import time
+
+        next_reap = next_beat = time.monotonic()
+        step = min(self.interval_s, self.beat_s) if self.node else self.interval_s
+        while not self.stopped.wait(step):
+            now = time.monotonic()
+            if self.node and now >= next_beat:
+                next_beat = now + self.beat_s
+                try:
+                    job_engine.node_seen(self.node)
+                except Exception:  # a missed beat is tolerated; the reaper allows several
+                    log.warning("node heartbeat failed", exc_info=True)
+            if now >= next_reap:
+                next_reap = now + self.interval_s
+                try:
+                    reap_once()
+                except Exception:  # the database may be down; try again next time
+                    log.warning("reaper pass failed", exc_info=True)
 
     def stop(self) -> None:
         self.stopped.set()

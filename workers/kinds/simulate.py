@@ -50,19 +50,24 @@ def run_marks(metrics: dict, capture_analysis: dict, reference, allow_unsuitable
     }
 
 
+def _inputs(db, p, trial_id: int | None):
+    """A run's subject, prosthesis row and the capture it replays (JobFailed naming what is missing)."""
+    subject = job_data.subject_by_code(db, p.subject)
+    if subject is None:
+        raise JobFailed(f"unknown subject {p.subject!r}")
+    pros = job_data.prosthesis_by_slug(db, p.prosthesis)
+    if pros is None:
+        raise JobFailed(f"unknown prosthesis {p.prosthesis!r}")
+    return subject, pros, pick_capture(db, subject, p.speed_mps, trial_id)
+
+
 def run(ctx: JobContext, p) -> dict:
     from gse.errors import GSEError
     from gse.sim import PelvicTrajectory, ReferenceGait, SimulationCancelled, simulate
 
     with job_data.session() as db:
-        subject = job_data.subject_by_code(db, p.subject)
-        if subject is None:
-            raise JobFailed(f"unknown subject {p.subject!r}")
-        pros = job_data.prosthesis_by_slug(db, p.prosthesis)
-        if pros is None:
-            raise JobFailed(f"unknown prosthesis {p.prosthesis!r}")
+        subject, pros, capture = _inputs(db, p, p.trial)
         entry = prosthesis_entry(pros)
-        capture = pick_capture(db, subject, p.speed_mps, p.trial)
         capture_id, mass = capture.id, subject.mass_kg
         capture_analysis = dict(capture.analysis or {})
         norm = run_reference(db, subject, p)
@@ -125,14 +130,8 @@ def _load_cell(store, p):
     from gse.sim import PelvicTrajectory, ReferenceGait
 
     with job_data.session() as db:
-        subject = job_data.subject_by_code(db, p.subject)
-        if subject is None:
-            raise JobFailed(f"unknown subject {p.subject!r}")
-        pros = job_data.prosthesis_by_slug(db, p.prosthesis)
-        if pros is None:
-            raise JobFailed(f"unknown prosthesis {p.prosthesis!r}")
+        subject, pros, capture = _inputs(db, p, None)
         entry = prosthesis_entry(pros)
-        capture = pick_capture(db, subject, p.speed_mps, None)
         capture_id, mass = capture.id, subject.mass_kg
     recording = load_recording(store, capture)
     if mass is None:
