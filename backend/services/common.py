@@ -1,5 +1,5 @@
-"""What every service shares: the database session a caller works in, pagination, a free-worded
-``NotFound``, and handing a request's connection back early.
+"""What every service shares: the database session a caller works in, pagination, and handing a
+request's connection back early.
 
 The API edge and the CLI never open or query the database themselves: the API gets a session per
 request from ``request_session`` (``backend.auth.SessionDep``) and the CLI one per command from

@@ -20,8 +20,6 @@ from backend.db.session import session_scope
 
 Send = Callable[..., None]
 
-__all__ = ["AttemptLost", "utcnow"]  # and the functions below
-
 
 class AttemptLost(Exception):
     """The attempt no longer holds its job (superseded by the reaper, or asked to stop)."""
