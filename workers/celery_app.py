@@ -28,9 +28,11 @@ def configure(app: Celery) -> None:
     s.ensure_data_dir()
     app.conf.broker_url = s.broker_url
     if s.broker_url.startswith("sqla+"):
-        # kombu hands these options to create_engine; the poll interval is a class attribute.
+        # kombu hands these options to create_engine; workers.sqlite_broker makes polling cheap.
+        from workers.sqlite_broker import install
+
         transport_options: dict = {"connect_args": {"timeout": 30}}
-        _fast_sqlite_polling()
+        install()
     else:
         transport_options = {"visibility_timeout": s.broker_visibility_timeout_s}
     app.conf.update(
@@ -58,12 +60,6 @@ def configure(app: Celery) -> None:
     from kombu import pools
 
     pools.reset()
-
-
-def _fast_sqlite_polling() -> None:
-    from kombu.transport import sqlalchemy as sqla_transport
-
-    sqla_transport.Transport.polling_interval = 0.05
 
 
 app = make_app()
