@@ -149,6 +149,15 @@ def serve(host: Annotated[Optional[str], typer.Option(help="interface to listen 
     reaper = ReaperThread()
     reaper.start()
     api.state.shutdown_hooks.append(reaper.stop)
+    if s.page_warm_interval_s > 0:
+        try:
+            from frontend.warm import PageWarmer
+        except ImportError:  # an API-only install
+            PageWarmer = None
+        if PageWarmer is not None:
+            warmer = PageWarmer(s.page_warm_interval_s)
+            warmer.start()
+            api.state.shutdown_hooks.append(warmer.stop)
     if sup is not None:
         api.state.shutdown_hooks.append(sup.stop)
     if demo:

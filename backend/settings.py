@@ -45,6 +45,9 @@ class Settings(BaseSettings):
     # CPU priority of worker processes (nice 0–19): above the web process's 0, so pages and the API
     # stay responsive while a study computes on the same cores
     worker_nice: int = Field(default=10, ge=0, le=19)
+    # the web process builds the comparison's and the newest studies' figures this often after the data
+    # changed (frontend/warm.py), so their first visit finds them built; 0: off
+    page_warm_interval_s: float = Field(default=3.0, ge=0)
 
     # Viewer
     viewer_idle_s: float = 600.0

@@ -270,22 +270,30 @@ def prostheses_page(request: Request, db: SessionDep, viewer: PageViewer):
     return render(request, "prostheses.html", viewer, **dashboard.prostheses_document(db))
 
 
+def compare_figures(db, wanted: list[str], subject: str | None, speed: str, controller: str) -> tuple[dict, list]:
+    """The comparison page's document and its figures (from the figure cache; ``frontend.warm`` builds
+    the default views ahead of the first visit through this same function)."""
+    from frontend import cache
+
+    version = dashboard.data_version(db)
+    doc = dashboard.compare_document(db, wanted, subject, speed)
+    runs = doc["runs"]
+    figs = []
+    if runs:
+        key = ("compare", tuple(r.trial.id for r in runs if r.trial), controller)
+        figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, controller))
+    return doc, figs
+
+
 @router.get("/prostheses/compare")
 def compare_page(request: Request, db: SessionDep, viewer: PageViewer,
                  p: Annotated[list[str], Query(max_length=10)] = [],
                  controller: Annotated[str, Query(max_length=20)] = "ann",
                  subject: Annotated[str, Query(max_length=32)] = "",
                  speed: Annotated[str, Query(max_length=12)] = ""):
-    from frontend import cache
-
-    version = dashboard.data_version(db)
-    doc = dashboard.compare_document(db, p, subject or None, speed)
-    hips, runs = doc["hips"], doc["runs"]
     ctrl = controller if controller in ("ann", "position") else "ann"
-    figs = []
-    if runs:
-        key = ("compare", tuple(r.trial.id for r in runs if r.trial), ctrl)
-        figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, ctrl))
+    doc, figs = compare_figures(db, p, subject or None, speed, ctrl)
+    hips, runs = doc["hips"], doc["runs"]
     legs = panels.leg_rows(doc["leg_runs"], doc["names"])
     return render(request, "compare.html", viewer, hips=hips, chosen=doc["chosen"], controller=ctrl, subject=subject,
                   legs=legs, subjects=doc["subjects"], runs=runs, figures=figs, table=panels.interface_table(runs, ctrl),
@@ -319,12 +327,15 @@ def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageV
     t, related = page["trial"], page["related"]
     runs = related.pop("replay_runs")
     related["replays"] = simulated_grid(runs) if runs else None
+    from frontend.verdicts import trial_verdict
+
+    verdict = trial_verdict(t, related.pop("siblings"))
     figs = cache.figures(version, ("trial", t.id), lambda: panels.trial_figures(db, t, bypass=page["bypass"]))
     return render(request, "trial.html", viewer, trial=t, doc=page["doc"], analysis=t.analysis, pending=page["pending"],
                   figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=page["producer"],
                   prosthetic_side=data.prosthetic_side(t), bypass=page["bypass"],
                   has_3d=any(s.name in THREE_D_STREAMS for s in t.streams), related=related,
-                  marks=panels.trial_marks(db, t))
+                  marks=panels.trial_marks(db, t), page_verdict=verdict)
 
 
 @router.get("/trials/{trial_id}/report.html")
@@ -442,10 +453,14 @@ def study_context(db, job) -> dict:
         figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, "ann"))
     names = doc["names"]
     params = job.params or {}
-    return {"study": doc["study"], "runs": runs, "figures": figs,
+    from frontend.verdicts import study_verdict
+
+    reductions = panels.reductions(runs, job.result)
+    verdict = study_verdict(reductions, panels.PAPER_REDUCTION_1MPS, runs) if job.result else None
+    return {"study": doc["study"], "runs": runs, "figures": figs, "page_verdict": verdict,
             "table": panels.interface_table(runs, "ann"), "table_position": panels.interface_table(runs, "position"),
             "si_rows": panels.si_table(runs, "ann"), "si_rows_position": panels.si_table(runs, "position"),
-            "reductions": panels.reductions(runs, job.result), "paper": panels.PAPER_REDUCTION_1MPS,
+            "reductions": reductions, "paper": panels.PAPER_REDUCTION_1MPS,
             "ablation": panels.ablation(job.result, names), "ranking": panels.ranking(job.result, names),
             "legs": panels.leg_comparison(job.result, names),
             "prosthesis_names": [names.get(x, x) for x in params.get("prostheses") or []], "prosthesis_label": names,

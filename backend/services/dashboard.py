@@ -195,11 +195,14 @@ def bypass_result(db: Session, trial: Trial) -> dict | None:
 
 def related_document(db: Session, t: Trial) -> dict[str, Any]:
     """Where a trial sits: the capture a simulated run replays, its study, its twin under the other
-    controller; for a capture, the runs that replay it (``replay_runs``; None here)."""
-    out: dict[str, Any] = {"capture": None, "study": None, "twin": None, "replays": None, "replay_runs": []}
+    controller, and the newest runs replaying the same capture (``siblings``, what its verdict compares it
+    with); for a capture, the runs that replay it (``replay_runs``; None here)."""
+    out: dict[str, Any] = {"capture": None, "study": None, "twin": None, "replays": None, "replay_runs": [],
+                           "siblings": []}
     if t.source == "simulated":
         cid = (t.meta or {}).get("capture_trial_id")
         out["capture"] = db.get(Trial, cid, options=[selectinload(Trial.subject)]) if cid else None
+        out["siblings"] = replay_runs(db, out["capture"]) if out["capture"] is not None else []
         producer = db.get(Job, t.produced_by_job_id) if t.produced_by_job_id else None
         if producer is not None and producer.parent_id is not None:
             parent = db.get(Job, producer.parent_id)

@@ -1,0 +1,71 @@
+"""Builds the expensive pages' figures ahead of their first visit: whenever the lab's data version
+changes (a run stored, a study or an analysis ended, a subject or prosthesis edited), the comparison
+page's default views (every hip prosthesis, all speeds, each controller) and the newest studies' pages
+are built into ``frontend.cache`` through the same functions the pages use, so their keys match.
+
+One daemon thread in the web process, at a lower CPU priority (nice +10 on Linux) than the threads
+that answer requests; `gse serve` starts it (``GSE_PAGE_WARM_INTERVAL_S``, 0: off).
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import threading
+import time
+
+log = logging.getLogger("gse.warm")
+
+NEWEST_STUDIES = 3
+
+
+def warm_once(db) -> int:
+    """Build what is not yet built for the current data version; returns the number of views visited."""
+    from sqlalchemy import select
+
+    from backend.db.models import Job
+    from frontend import pages
+
+    n = 0
+    for controller in ("ann", "position"):
+        pages.compare_figures(db, [], None, "", controller)
+        n += 1
+    for job in db.scalars(select(Job).where(Job.kind == "study", Job.status == "succeeded")
+                          .order_by(Job.id.desc()).limit(NEWEST_STUDIES)):
+        pages.study_context(db, job)
+        n += 1
+    return n
+
+
+class PageWarmer(threading.Thread):
+    def __init__(self, interval_s: float = 3.0):
+        super().__init__(name="page-warmer", daemon=True)
+        self.interval_s = interval_s
+        self._stop_event = threading.Event()
+        self.last_version: tuple | None = None
+        self.rounds = 0
+
+    def run(self) -> None:
+        try:
+            os.setpriority(os.PRIO_PROCESS, threading.get_native_id(), 10)  # this thread only (Linux)
+        except (AttributeError, OSError):
+            pass
+        from backend.services.common import session_scope
+        from backend.services.dashboard import data_version
+
+        while not self._stop_event.is_set():
+            try:
+                with session_scope() as db:
+                    version = data_version(db)
+                    if version != self.last_version:
+                        t0 = time.monotonic()
+                        n = warm_once(db)
+                        log.info("built the figures of %d dashboard views in %.1f s", n, time.monotonic() - t0)
+                        self.last_version = version
+                        self.rounds += 1
+            except Exception:  # a page that cannot be built now is built by its visit
+                log.exception("warming the dashboard's pages failed")
+            self._stop_event.wait(self.interval_s)
+
+    def stop(self) -> None:
+        self._stop_event.set()
