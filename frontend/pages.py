@@ -256,7 +256,7 @@ def subject_page(subject_id: IdPath, request: Request, db: SessionDep, viewer: P
     s, sym = doc["subject"], doc["symmetry"]
     figs = []
     if sym["rows"]:
-        figs.append(si_figure("subject-si", f"Symmetry index of {s.code}'s captures (Fig. 10)",
+        figs.append(si_figure("subject-si", f"Symmetry index of {s.code}'s captures (paper Fig. 10)",
                               [(f"{s.code}, mean over {sym['n_trials']} capture(s)", sym["rows"])]))
     return render(request, "subject.html", viewer, subject=s, trials=doc["trials"], symmetry=sym, figures=figs,
                   prostheses=doc["prostheses"], names=doc["names"], grid=simulated_grid(doc["runs"]),
@@ -456,7 +456,7 @@ def study_context(db, job) -> dict:
     from frontend.verdicts import study_verdict
 
     reductions = panels.reductions(runs, job.result)
-    verdict = study_verdict(reductions, panels.PAPER_REDUCTION_1MPS, runs) if job.result else None
+    verdict = study_verdict(reductions, panels.PAPER_REDUCTION_1MPS, runs, params) if job.result else None
     return {"study": doc["study"], "runs": runs, "figures": figs, "page_verdict": verdict,
             "table": panels.interface_table(runs, "ann"), "table_position": panels.interface_table(runs, "position"),
             "si_rows": panels.si_table(runs, "ann"), "si_rows_position": panels.si_table(runs, "position"),

@@ -162,9 +162,9 @@ def by_speed(runs: list[Run]) -> list[Run]:
 
 
 def grid_figures(db: Session, runs: list[Run], controller: str | None = None, with_tracking: bool = True) -> list[Figure]:
-    """The comparison figures of a grid of runs, per speed: GRF (Fig. 9), SI (Fig. 10), hip angle,
-    velocity and moment (Fig. 8), the interface wrench (Table IV drawn) and, with ``with_tracking``,
-    the tracking error of both controllers (Figs. 6–7)."""
+    """The comparison figures of a grid of runs, per speed: GRF (paper Fig. 9), SI (paper Fig. 10), hip angle,
+    velocity and moment (paper Fig. 8), the interface wrench (Table IV drawn) and, with ``with_tracking``,
+    the tracking error of both controllers (paper Figs. 6–7)."""
     figs: list[Figure] = []
     sel = _pick_controller(runs, controller)
     speeds = data.speeds(sel)
@@ -196,7 +196,7 @@ def grid_figures(db: Session, runs: list[Run], controller: str | None = None, wi
         refs[s] = data.reference_band(db, "grf_vertical", s, reference=references[s])
         panels.append(Panel(f"{s:g} m/s", "GRF (N/kg)" if i == 0 else "", curves, refs[s]))
     if any(p.curves for p in panels):
-        figs.append(cycle_panels("grid-grf", f"Vertical ground reaction force per gait cycle (Fig. 9), {ctrl}",
+        figs.append(cycle_panels("grid-grf", f"Vertical ground reaction force per gait cycle (paper Fig. 9), {ctrl}",
                                  panels, cols=min(3, len(panels)),
                                  caption="Prosthetic side of each simulated run, mean over gait cycles, per kg of "
                                          "body mass; grey band (where the reference has one): normative reference "
@@ -209,7 +209,7 @@ def grid_figures(db: Session, runs: list[Run], controller: str | None = None, wi
     shared = si_range([g for gs in groups_by_speed.values() for g in gs])
     for s in speeds:
         if groups_by_speed[s]:
-            figs.append(si_figure(f"grid-si-{s:g}", f"Symmetry index at {s:g} m/s (Fig. 10), {ctrl}",
+            figs.append(si_figure(f"grid-si-{s:g}", f"Symmetry index at {s:g} m/s (paper Fig. 10), {ctrl}",
                                   groups_by_speed[s], y_range=shared, kind="simulated"))
     # Fig. 8: hip angle, velocity, moment: rows quantity, columns speed
     panels = []
@@ -225,14 +225,14 @@ def grid_figures(db: Session, runs: list[Run], controller: str | None = None, wi
     if any(p.curves for p in panels):
         note = (f" No reference band for {', '.join(sorted(missing))}: the reference carries none."
                 if missing else "")
-        figs.append(cycle_panels("grid-hip", f"Prosthetic hip angle, angular velocity and moment (Fig. 8), {ctrl}",
+        figs.append(cycle_panels("grid-hip", f"Prosthetic hip angle, angular velocity and moment (paper Fig. 8), {ctrl}",
                                  panels, cols=len(speeds) if len(speeds) > 1 else 3, height_per_row=280,
                                  caption="Mean over gait cycles of each prosthesis; moments per kg of body mass; "
                                          f"grey band: normative reference, mean ± SD ({ref_names})." + note))
     rows = [{"prosthesis": r.prosthesis_name, "speed_mps": r.speed_mps, **(r.metrics.get("interface") or {})}
             for r in by_speed(sel) if (r.metrics.get("interface") or {}).get("mean")]
     if rows:
-        figs.append(interface_figure("grid-interface", f"Interface force and torque per speed (Table IV), {ctrl}",
+        figs.append(interface_figure("grid-interface", f"Interface force and torque per speed (paper Table IV), {ctrl}",
                                      rows))
     if with_tracking:
         figs += tracking_figures(db, runs)
@@ -252,10 +252,10 @@ def tracking_figures(db: Session, runs: list[Run]) -> list[Figure]:
         if tr.get("velocity_rmse_mps"):
             rows_v.append({**base, **tr["velocity_rmse_mps"]})
     if rows_p:
-        figs.append(rmse_figure("grid-rmse-position", "Pelvic position tracking error, RMSE per axis (Fig. 6)", rows_p,
+        figs.append(rmse_figure("grid-rmse-position", "Pelvic position tracking error, RMSE per axis (paper Fig. 6)", rows_p,
                                 "position"))
     if rows_v:
-        figs.append(rmse_figure("grid-rmse-velocity", "Pelvic velocity tracking error, RMSE per axis (Fig. 7)", rows_v,
+        figs.append(rmse_figure("grid-rmse-velocity", "Pelvic velocity tracking error, RMSE per axis (paper Fig. 7)", rows_v,
                                 "velocity"))
     with_trials = [r for r in runs if r.trial is not None]
     if with_trials:

@@ -27,7 +27,7 @@ def trial_verdict(trial, siblings: list[Run] | None = None) -> dict[str, Any]:
 
     if trial.source != "simulated":
         v = capture_verdict(trial.analysis if isinstance(trial.analysis, dict) else None, data.QUANTITY_LABELS)
-        return {"subject": "this capture", **v.to_dict()}
+        return {"subject": "this capture" if trial.source == "capture" else "this trial", **v.to_dict()}
     meta = trial.meta or {}
     others = [_run_numbers(r, trial.id) for r in siblings or []]
     if others and not any(o["self"] for o in others):  # an older run of a cell that has a newer one
@@ -40,8 +40,9 @@ def trial_verdict(trial, siblings: list[Run] | None = None) -> dict[str, Any]:
     return {"subject": "this simulated run", **v.to_dict()}
 
 
-def study_verdict(reductions: list[dict], paper: dict, runs: list[Run]) -> dict[str, Any]:
+def study_verdict(reductions: list[dict], paper: dict, runs: list[Run], params: dict | None = None) -> dict[str, Any]:
     from gse.gait import study_verdict as judge
 
     nums = [_run_numbers(r, None) for r in runs]
-    return {"subject": "this study", **judge(reductions, paper, runs=nums).to_dict()}
+    rig = (params or {}).get("rig") or "realistic"  # the study kind's default
+    return {"subject": "this study", **judge(reductions, paper, runs=nums, rig=rig).to_dict()}

@@ -21,17 +21,14 @@ NEWEST_STUDIES = 3
 
 def warm_once(db) -> int:
     """Build what is not yet built for the current data version; returns the number of views visited."""
-    from sqlalchemy import select
-
-    from backend.db.models import Job
+    from backend.services.dashboard import newest_studies
     from frontend import pages
 
     n = 0
     for controller in ("ann", "position"):
         pages.compare_figures(db, [], None, "", controller)
         n += 1
-    for job in db.scalars(select(Job).where(Job.kind == "study", Job.status == "succeeded")
-                          .order_by(Job.id.desc()).limit(NEWEST_STUDIES)):
+    for job in newest_studies(db, NEWEST_STUDIES):
         pages.study_context(db, job)
         n += 1
     return n

@@ -168,11 +168,11 @@ def _finite_overrides(overrides: dict[str, float]) -> dict[str, float]:
 
 
 class SimulateParams(Params):
-    subject: str = Field(min_length=1, max_length=32, description="subject code whose capture is replayed")
-    trial: int | None = Field(default=None, ge=1, le=MAX_ID, description="capture trial id (default: the subject's capture "
-                                                              "nearest speed_mps)")
+    subject: str = Field(min_length=1, max_length=32, description="the subject whose capture is replayed")
+    trial: int | None = Field(default=None, ge=1, le=MAX_ID, description="the capture replayed (default: the subject's capture "
+                                                              "nearest the treadmill speed)")
     prosthesis: str = Field(default="otto-7e7", min_length=1, max_length=64,
-                            description="prosthesis slug: a hip, or a knee, knee-ankle or foot on the replayed thigh")
+                            description="the prosthesis tested: a hip, or a knee, knee-ankle or foot on the replayed thigh")
     speed_mps: float = Field(default=1.0, ge=0.1, le=2.5, description="treadmill speed")
     controller: Literal["position", "ann"] = Field(default="ann")
     duration_s: float = Field(default=25.0, ge=5.0, le=600.0, description="simulated time")
@@ -412,7 +412,7 @@ class StudyParams(Params):
     allow_unsuitable: bool = Field(default=False, description="replay captures that fail the paper's suitability rule "
                                                               "(each run is marked unsuitable_capture)")
     reference: str | None = Field(default=None, min_length=1, max_length=64,
-                                  description="normative reference id for every run (default: each speed's class)")
+                                  description="normative reference every run is read against (default: the published one of each speed's class)")
     ann_parts: list[AnnPart] | None = Field(default=None, max_length=3,
                                             description="ANN parts of the grid's ANN runs (default all three)")
     ablation: bool = Field(default=False, description="add ANN runs with each part alone and in pairs (network, "
@@ -474,7 +474,7 @@ register(JobKind("study", "long", StudyParams, "workers.kinds.study:run", min_ro
 
 class TrainParams(Params):
     network: Literal["equilibrium", "impedance"]
-    benchmark: int | None = Field(default=None, ge=1, le=MAX_ID, description="imported benchmark id (default: the newest)")
+    benchmark: int | None = Field(default=None, ge=1, le=MAX_ID, description="the imported benchmark (default: the newest)")
     subjects: list[str] | None = Field(default=None, max_length=200,
                                        description="training subjects (default: all but the hold-out)")
     holdout_subjects: list[str] | None = Field(default=None, max_length=200,

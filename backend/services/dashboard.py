@@ -384,6 +384,12 @@ def studies_document(db: Session) -> dict[str, Any]:
     return {"items": items, "names": prosthesis_names(db)}
 
 
+def newest_studies(db: Session, n: int) -> list[Job]:
+    """The ``n`` newest succeeded studies (what the page warmer builds ahead of their first visit)."""
+    return list(db.scalars(select(Job).where(Job.kind == "study", Job.status == "succeeded")
+                           .order_by(Job.id.desc()).limit(n)))
+
+
 def study_job(db: Session, job_id: int) -> Job:
     """A study's job, read afresh (a page may have held it while its result was written)."""
     job = db.get(Job, job_id)
@@ -403,6 +409,6 @@ def study_document(db: Session, job: Job) -> dict[str, Any]:
 
 __all__ = ["Run", "bypass_result", "compare_document", "data_version", "home_document", "job_form_options",
            "job_page_document", "job_row", "jobs_document", "latest_evaluation", "model_row", "model_rows",
-           "models_document", "prostheses_document", "related_document", "rig_runs", "studies_document",
+           "models_document", "newest_studies", "prostheses_document", "related_document", "rig_runs", "studies_document",
            "study_document", "study_job", "subject_document", "subjects_document", "trial_page_document",
            "trial_row", "trials_document", "user"]

@@ -27,6 +27,33 @@ const GSE = (() => {
     return doc;
   }
 
+  // On a phone a figure keeps its plot area: slimmer margins, labels of the right margin (the SI limits)
+  // drawn inside the plot, category labels turned upright one per line instead of side by side.
+  function narrow(layout, width) {
+    const m = layout.margin || {};
+    layout.margin = Object.assign({}, m, { l: Math.min(m.l ?? 70, 52), r: Math.min(m.r ?? 20, 12) });
+    (layout.annotations || []).forEach((a) => {
+      if (a.xref === "paper" && a.x >= 1) { a.x = 1; a.xanchor = "right"; a.xshift = -2; a.font = Object.assign({}, a.font, { size: 9 }); }
+    });
+    const ax = layout.xaxis || {};
+    if (ax.title && typeof ax.title.text === "string" && ax.title.text.length > 40) ax.title.text = ax.title.text.split(" (")[0];
+    if (Array.isArray(ax.ticktext) && ax.ticktext.length > 2) {
+      const longest = Math.max(...ax.ticktext.map((t) => String(t).replace(/<br>/g, " ").length));
+      ax.ticktext = ax.ticktext.map((t) => String(t).replace(/<br>/g, " "));
+      ax.tickangle = -90;
+      ax.tickfont = Object.assign({}, ax.tickfont, { size: 10 });
+      const extra = Math.round(longest * 5.5);
+      layout.margin.b = (layout.margin.b ?? 60) + extra;
+      layout.height = (layout.height || 400) + extra;
+      if (layout.legend && typeof layout.legend.y === "number") {
+        const plot = layout.height - (layout.margin.t ?? 40) - layout.margin.b;
+        layout.legend.y = -Math.min(2, (extra + 92) / Math.max(120, plot));
+      }
+    }
+    if (layout.font) layout.font = Object.assign({}, layout.font, { size: Math.min(layout.font.size || 13, 12) });
+    return width;
+  }
+
   // --- figures: <script type="application/json" data-figure="id"> next to <div id="id" class="plot"> ---
   function drawFigures(root) {
     if (typeof Plotly === "undefined") return;
@@ -35,6 +62,7 @@ const GSE = (() => {
       if (!el || el.dataset.drawn) return;
       const fig = JSON.parse(s.textContent);
       el.dataset.drawn = "1";
+      if (el.clientWidth && el.clientWidth < 600) narrow(fig.layout || {}, el.clientWidth);
       el.style.height = ((fig.layout && fig.layout.height) || 400) + "px";
       Plotly.newPlot(el, fig.data, fig.layout, { responsive: true, displaylogo: false });
     });

@@ -29,6 +29,16 @@ window.GSEJobForm = (() => {
   }
 
   const NAMES = { osl_models: "OSL driven by trained models (pairs of model ids)", ann_parts: "ANN parts" };
+  // What a parameter is for, where its schema does not say it in a clinician's words
+  const HELP = {
+    seed: "Fixes the simulated noise and random draws: the same seed repeats a run exactly, another seed gives an independent repeat",
+  };
+
+  // The empty choice of an optional list says what happens without a choice (the schema's "(default: …)")
+  function defaultChoice(s) {
+    const m = /default: ([^)]*)/.exec(s.description || "");
+    return m ? m[1].charAt(0).toUpperCase() + m[1].slice(1) : "The lab's usual choice";
+  }
 
   function humanName(name) {
     if (NAMES[name]) return NAMES[name];
@@ -116,7 +126,7 @@ window.GSEJobForm = (() => {
       const choices = s.enum ? s.enum.map((v) => ({ value: v, label: VALUE_LABELS[v] || String(v) })) : options[listName];
       if (!required || s.nullable) {
         const o = document.createElement("option");
-        o.value = ""; o.textContent = s.nullable ? "(default)" : "–";
+        o.value = ""; o.textContent = s.nullable ? defaultChoice(s) : "–";
         input.appendChild(o);
       }
       for (const c of choices) {
@@ -152,9 +162,17 @@ window.GSEJobForm = (() => {
     help.className = "help";
     const bits = [];
     if (s.description) bits.push(s.description);
-    if (input.tagName !== "SELECT" && (s.minimum !== undefined || s.maximum !== undefined)) bits.push(`range ${s.minimum ?? "…"} – ${s.maximum ?? "…"}${unit ? " " + unit : ""}`);
+    if (HELP[name]) bits.push(HELP[name]);
+    // a range is said where it is the science's (speeds, durations); a storage limit (2³¹ − 1) is not
+    const storageLimit = s.maximum !== undefined && s.maximum >= 2147483647;
+    if (input.tagName !== "SELECT" && !storageLimit && (s.minimum !== undefined || s.maximum !== undefined)) bits.push(`from ${s.minimum ?? "…"} to ${s.maximum ?? "…"}${unit ? " " + unit : ""}`);
     if (s.default !== undefined && s.default !== null && type !== "boolean" && type !== "object") {
-      const d = Array.isArray(s.default) ? s.default.map((v) => VALUE_LABELS[v] || v).join(", ") : (VALUE_LABELS[s.default] || s.default);
+      // a default among the field's choices is said by its name (the prosthesis's, not its slug)
+      const named = (v) => {
+        const o = input.tagName === "SELECT" ? Array.from(input.options).find((x) => x.value === String(v)) : null;
+        return (o && o.value !== "" && o.textContent) || VALUE_LABELS[v] || v;
+      };
+      const d = Array.isArray(s.default) ? s.default.map(named).join(", ") : named(s.default);
       bits.push(`default ${d}`);
     }
     if (type === "array" && !required) bits.push("leave empty for the lab's default");

@@ -56,6 +56,13 @@ KNOWN_DIFFERENCES = {
         "simulated rig passes that wrench on with no drive elasticity, backlash, loop latency or sensor delay, so "
         "the cancellation is nearly exact (the paper's rig has all four). The ablation shows τ_HDP alone gives "
         "77–86 % in x at 1.0 m/s, the network alone ≈ 0 %.", RESULTS_DOC + ", item 1"),
+    "reductions_realistic": (
+        "On the realistic rig (drive compliance, loop latency, sensor noise and filtering, encoder quantisation, "
+        "leg and deck compliance) the full ANN's reduction falls from 81–91 % (x) on the ideal rig to 61–71 %, "
+        "closer to the paper's 45 % but still above it: the force feed-forward τ_HDP still carries most of the "
+        "gain and the observer adds to it, while the RBF network adds nothing (on the Otto 7E7 alone it makes x "
+        "and z worse; the cause is not investigated).",
+        "docs/results.md, “The same ablation on the realistic rig”"),
     "stance": (
         "With the knee and ankle locked (as in the paper's tests) a rigid leg cannot follow the healthy pelvis' "
         "3.5 cm drop from mid-stance to double support that a person absorbs with 15–20° of stance knee flexion: "
@@ -296,61 +303,60 @@ def _compare_with_others(s: dict, stance: float | None, peak: float | None, othe
 # --- a study ---------------------------------------------------------------------------------
 
 def study_verdict(reductions: list[dict], paper: dict, *, runs: list[dict] | None = None,
-                  speed_mps: float = 1.0) -> Verdict:
-    """A study's verdict: ANN against position control at ``speed_mps`` (or the nearest speed run) against
-    the paper's reduction, and where the gap is explained; ``runs``: each ``{"stance_percent",
+                  speed_mps: float = 1.0, rig: str | None = None) -> Verdict:
+    """A study's verdict: ANN against position control at ``speed_mps`` (or the nearest speed run),
+    per axis against the paper's reduction, and where the gap is explained (``rig``: the study's rig,
+    "ideal" or "realistic", picks the measured explanation); ``runs``: each ``{"stance_percent",
     "grf_peak_n_per_kg"}``, to count the implausible ones."""
     rows = [r for r in reductions if (r.get("position_percent") or {})]
     points, codes, sources = [], [], ["GSE paper, Figs. 6–7: position-error reduction at 1.0 m/s"]
-    implausible = 0
-    for r in runs or []:
-        if (_stance_finding(_f(r.get("stance_percent")), None)[0] == "implausible"
-                or _grf_finding(_f(r.get("grf_peak_n_per_kg")))[0] == "implausible"):
-            implausible += 1
     if not rows:
         return Verdict("unknown", "No verdict on tracking: the study has no runs under both controllers.",
                        sources=sources)
     at = min({round(float(r["speed_mps"]), 2) for r in rows}, key=lambda v: abs(v - speed_mps))
     sel = [r for r in rows if round(float(r["speed_mps"]), 2) == at]
     pp = paper.get("position") or {}
-    spans, ratios = [], []
+    parts, larger, smaller, close = [], [], [], []
     for a in "xyz":
         vals = [v for v in (_f((r.get("position_percent") or {}).get(a)) for r in sel) if v is not None]
-        if not vals:
+        ref = _f(pp.get(a))
+        if not vals or ref is None:
             continue
         lo, hi = min(vals), max(vals)
-        spans.append(f"{lo:.0f}–{hi:.0f} % in {a}" if hi - lo >= 0.5 else f"{lo:.0f} % in {a}")
-        if _f(pp.get(a)):
-            ratios.append(((lo + hi) / 2) / float(pp[a]))
-    paper_txt = " / ".join(f"{float(pp[a]):.0f}" for a in "xyz" if a in pp) + " % (x / y / z)"
-    mean_gap = [((sum(v for v in [_f((r.get('position_percent') or {}).get(a)) for r in sel] if v is not None)
-                  / max(1, len(sel))) - float(pp[a])) for a in "xyz" if a in pp]
-    close = mean_gap and all(abs(g) <= CLOSE_TO_PAPER_POINTS for g in mean_gap)
-    ratio = sum(ratios) / len(ratios) if ratios else None
-    measured = (f"ANN control cut the pelvic position tracking error by {', '.join(spans)} at {at:g} m/s "
-                f"across {len(sel)} prosthes{'is' if len(sel) == 1 else 'es'}; the paper reports {paper_txt} at 1.0 m/s")
-    if close:
+        mean = sum(vals) / len(vals)
+        span = f"{lo:.0f}–{hi:.0f} %" if hi - lo >= 0.5 else f"{lo:.0f} %"
+        parts.append(f"{span} in {a} (paper {ref:.0f} %)")
+        (larger if mean - ref > CLOSE_TO_PAPER_POINTS else smaller if ref - mean > CLOSE_TO_PAPER_POINTS
+         else close).append(a)
+    measured = (f"ANN control cut the pelvic position tracking error by {', '.join(parts)} at {at:g} m/s, over "
+                f"{len(sel)} prosthes{'is' if len(sel) == 1 else 'es'}")
+    if not larger and not smaller:
         level, headline = "good", f"Close to the paper: {measured}."
         codes.append("close_to_paper")
-    elif ratio is not None and ratio > 1:
-        level = "caution"
-        headline = f"Larger than the paper's: {measured} — about {ratio:.1f}× the paper's."
-        why, where = KNOWN_DIFFERENCES["reductions"]
-        points.append(f"Why ({where}): {why}")
-        codes += ["larger_than_paper", "explained"]
     else:
         level = "caution"
-        headline = f"Smaller than the paper's: {measured}."
-        points.append("This lab has no measured explanation for a smaller gain; check the rig and controller "
-                      "parameters stored with each run.")
+        how = "; ".join(x for x in (f"larger in {', '.join(larger)}" if larger else "",
+                                    f"smaller in {', '.join(smaller)}" if smaller else "",
+                                    f"close in {', '.join(close)}" if close else "") if x)
+        headline = f"Differs from the paper ({how}): {measured}."
+    if larger:
+        why, where = KNOWN_DIFFERENCES["reductions_realistic" if rig == "realistic" else "reductions"]
+        points.append(f"Why larger ({where}): {why}")
+        codes += ["larger_than_paper", "explained"]
+    if smaller:
+        points.append(f"Smaller in {', '.join(smaller)}: {RESULTS_DOC} has no measured explanation for a smaller "
+                      "gain; the rig and controller parameters stored with each run are where to look.")
         codes.append("smaller_than_paper")
     if at != speed_mps:
         points.append(f"The study has no runs at {speed_mps:g} m/s; the nearest speed, {at:g} m/s, is compared.")
     if runs:
+        implausible = sum(1 for r in runs
+                          if _stance_finding(_f(r.get("stance_percent")), None)[0] == "implausible"
+                          or _grf_finding(_f(r.get("grf_peak_n_per_kg")))[0] == "implausible")
         if implausible:
             why, where = KNOWN_DIFFERENCES["stance"]
             points.append(f"{implausible} of the {len(runs)} runs are not plausible as walking (stance or vertical "
-                          f"GRF far from a healthy walk's; open a run for its own verdict). Known cause ({where}): {why}")
+                          f"GRF far from a healthy walk's; each run's page says which). Known cause ({where}): {why}")
             codes.append("implausible_runs")
         else:
             points.append(f"All {len(runs)} runs are plausible as walking by stance and vertical GRF.")

@@ -290,7 +290,7 @@ def test_comparison_and_study_pages(clinician, lab):
     screenshot(page, "prostheses")
     page.get_by_role("button", name="Compare the chosen hip prostheses").click()
     page.wait_for_url(re.compile(r".*/prostheses/compare.*"))
-    expect(page.get_by_role("heading", name="Interface force and torque (Table IV)")).to_be_visible()
+    expect(page.get_by_role("heading", name="Interface force and torque (paper Table IV)")).to_be_visible()
     expect(page.locator("main table").first).to_contain_text("Otto 7E7")
     names = page.evaluate("document.getElementById('grid-grf').data.map(t => t.name)")
     assert "Otto 7E7" in names
@@ -382,8 +382,8 @@ def test_the_study_page_and_its_report(browser, clinician, lab, tmp_path):
     page = clinician
     page.goto(lab.url + "/studies")
     page.get_by_role("link", name=f"study {lab.study_job}").click()
-    expect(page.get_by_role("heading", name="Interface force and torque (Table IV)")).to_be_visible()
-    table4 = page.locator("section", has=page.get_by_role("heading", name="Interface force and torque (Table IV)"))
+    expect(page.get_by_role("heading", name="Interface force and torque (paper Table IV)")).to_be_visible()
+    table4 = page.locator("section", has=page.get_by_role("heading", name="Interface force and torque (paper Table IV)"))
     expect(table4.locator("table").first).to_contain_text("RCM HDP")
     reductions = page.locator("section", has=page.get_by_role("heading", name=re.compile("ANN control against")))
     assert reductions.locator("tbody tr").count() == 2  # one row per prosthesis at 1 m/s
@@ -404,7 +404,7 @@ def test_the_study_page_and_its_report(browser, clinician, lab, tmp_path):
     offline = ctx.new_page()
     offline.goto(path.as_uri())
     expect(offline.locator(".js-plotly-plot").first).to_be_visible(timeout=30_000)
-    expect(offline.get_by_role("heading", name="Interface force and torque (Table IV)")).to_be_visible()
+    expect(offline.get_by_role("heading", name="Interface force and torque (paper Table IV)")).to_be_visible()
     assert csp_violations(offline) == []
     screenshot(offline, "report_study")
     ctx.close()

@@ -30,7 +30,7 @@ def lab(lab_server):
             assert time.monotonic() < deadline, "the capture's analysis did not finish"
             time.sleep(0.5)
         r = api.post("/jobs", json={"kind": "study", "params": {"subject": "H1", "prostheses": ["otto-7e7", "helix-3d"],
-                                                                   "speeds_mps": [1.0], "duration_s": 6.0}})
+                                                                   "speeds_mps": [1.0], "duration_s": 10.0}})
         assert r.status_code in (200, 201, 202), r.text
         lab_server.study = r.json()["id"]
         deadline = time.monotonic() + 400
@@ -113,4 +113,4 @@ def test_the_runs_verdicts_name_stance_and_grf_and_compare_with_the_other_runs(p
     assert "suitable for the robot" in text.lower() and "|SI|" in text, text
     page.goto(lab.url + f"/studies/{lab.study}")
     text = page.locator("#verdict").inner_text()
-    assert "the paper reports 45 / 37 / 39 %" in text, text
+    assert "(paper 45 %)" in text and "docs/results.md" in text, text

@@ -66,16 +66,22 @@ def test_a_capture_verdict_says_suitable_or_not_and_what_lies_outside_the_band()
     assert capture_verdict(None).level == "unknown"
 
 
-def test_a_study_verdict_states_the_gap_from_the_paper_and_its_explanation():
-    rows = [{"speed_mps": 1.0, "position_percent": {"x": 88.7, "y": 68.8, "z": 76.9}},
-            {"speed_mps": 1.0, "position_percent": {"x": 91.0, "y": 72.0, "z": 79.0}},
+def test_a_study_verdict_states_the_gap_from_the_paper_per_axis_and_its_explanation():
+    rows = [{"speed_mps": 1.0, "position_percent": {"x": 88.7, "y": 68.8, "z": 40.9}},
+            {"speed_mps": 1.0, "position_percent": {"x": 91.0, "y": 72.0, "z": 43.0}},
             {"speed_mps": 0.5, "position_percent": {"x": 10.0, "y": 10.0, "z": 10.0}}]
     runs = [{"stance_percent": 30.0, "grf_peak_n_per_kg": 9.0}, {"stance_percent": 60.0, "grf_peak_n_per_kg": 11.0}]
-    v = study_verdict(rows, PAPER, runs=runs)
-    assert v.level == "caution" and "89–91 % in x" in v.headline and "45 / 37 / 39 %" in v.headline
-    assert "2.0× the paper's" in v.headline
-    assert any("docs/results.md" in p and "τ_HDP" in p for p in v.points)
+    v = study_verdict(rows, PAPER, runs=runs, rig="ideal")
+    assert v.level == "caution"
+    assert v.headline.startswith("Differs from the paper (larger in x, y; close in z)")
+    assert "89–91 % in x (paper 45 %)" in v.headline and "41–43 % in z (paper 39 %)" in v.headline
+    assert any(p.startswith("Why larger (docs/results.md") and "τ_HDP" in p and "backlash" in p for p in v.points)
     assert any(p.startswith("1 of the 2 runs are not plausible") for p in v.points)
+    realistic = study_verdict(rows, PAPER, rig="realistic")
+    assert any("realistic rig" in p for p in realistic.points)
+    smaller = study_verdict([{"speed_mps": 1.2, "position_percent": {"x": 50.0, "y": 10.0, "z": 35.0}}], PAPER)
+    assert "smaller in y" in smaller.headline and "smaller_than_paper" in smaller.codes
+    assert any("no runs at 1 m/s" in p for p in smaller.points)
     close = study_verdict([{"speed_mps": 1.0, "position_percent": {"x": 50.0, "y": 40.0, "z": 35.0}}], PAPER)
     assert close.level == "good" and close.headline.startswith("Close to the paper")
     assert study_verdict([], PAPER).level == "unknown"
