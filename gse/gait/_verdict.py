@@ -275,7 +275,7 @@ def _compare_with_others(s: dict, stance: float | None, peak: float | None, othe
     gr = [v for v in (_f(o.get("grf_peak_n_per_kg")) for o in rest) if v is not None]
     bits = []
     if stance is not None and st:
-        bits.append(f"stance {_pct(min(st))}–{_pct(max(st))}" if len(st) > 1 else f"stance {_pct(st[0])}")
+        bits.append(f"stance {min(st):.0f}–{max(st):.0f} %" if len(st) > 1 else f"stance {_pct(st[0])}")
     if peak is not None and gr:
         bits.append(f"GRF peaks {min(gr):.1f}–{max(gr):.1f} N/kg" if len(gr) > 1 else f"GRF peak {gr[0]:.1f} N/kg")
     if bits:
@@ -324,7 +324,8 @@ def study_verdict(reductions: list[dict], paper: dict, *, runs: list[dict] | Non
             continue
         lo, hi = min(vals), max(vals)
         mean = sum(vals) / len(vals)
-        span = f"{lo:.0f}–{hi:.0f} %" if hi - lo >= 0.5 else f"{lo:.0f} %"
+        span = (f"{lo:.0f} {'to' if lo < 0 else '–'} {hi:.0f} %".replace(" – ", "–") if hi - lo >= 0.5
+                else f"{lo:.0f} %")
         parts.append(f"{span} in {a} (paper {ref:.0f} %)")
         (larger if mean - ref > CLOSE_TO_PAPER_POINTS else smaller if ref - mean > CLOSE_TO_PAPER_POINTS
          else close).append(a)

@@ -33,7 +33,7 @@ def test_a_run_is_compared_with_the_same_captures_other_runs():
     v = run_verdict({"stance_percent": 61.0, "grf": {"peak_n_per_kg": 11.0}, "tracking": {"position_rmse_m": {"x": 0.0005}}},
                     others=others)
     text = " ".join(v.points)
-    assert "2 other runs" in text and "stance 30 %–62 %" in text and "1 of them is implausible" in text
+    assert "2 other runs" in text and "stance 30–62 %" in text and "1 of them is implausible" in text
     assert "number 2 of 3" in text and "Helix3D" in text
     alone = run_verdict({"stance_percent": 61.0}, others=[])
     assert any("No other run" in p for p in alone.points)
