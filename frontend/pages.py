@@ -329,7 +329,7 @@ def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageV
     related["replays"] = simulated_grid(runs) if runs else None
     from frontend.verdicts import trial_verdict
 
-    verdict = trial_verdict(t, related.pop("siblings"))
+    verdict = trial_verdict(t, related.pop("siblings"), page["bypass"])
     figs = cache.figures(version, ("trial", t.id), lambda: panels.trial_figures(db, t, bypass=page["bypass"]))
     return render(request, "trial.html", viewer, trial=t, doc=page["doc"], analysis=t.analysis, pending=page["pending"],
                   figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=page["producer"],

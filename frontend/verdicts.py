@@ -20,11 +20,15 @@ def _run_numbers(run: Run, self_id: int | None) -> dict[str, Any]:
             "self": run.trial is not None and run.trial.id == self_id}
 
 
-def trial_verdict(trial, siblings: list[Run] | None = None) -> dict[str, Any]:
-    """A capture's (or benchmark trial's) verdict from its analysis; a simulated run's from its summary,
-    compared with ``siblings``: the newest runs replaying the same capture (this one among them or not)."""
-    from gse.gait import capture_verdict, run_verdict
+def trial_verdict(trial, siblings: list[Run] | None = None, bypass: dict | None = None) -> dict[str, Any]:
+    """A capture's (or benchmark trial's) verdict from its analysis; a bypass test's from its RMSDs against
+    the paper's; a simulated run's from its summary, compared with ``siblings``: the newest runs replaying
+    the same capture (this one among them or not)."""
+    from gse.gait import bypass_verdict, capture_verdict, run_verdict
 
+    if bypass and bypass.get("rmsd_deg"):
+        v = bypass_verdict(bypass.get("rmsd_deg"), bypass.get("paper_rmsd_deg"))
+        return {"subject": "this bypass test", **v.to_dict()}
     if trial.source != "simulated":
         v = capture_verdict(trial.analysis if isinstance(trial.analysis, dict) else None, data.QUANTITY_LABELS)
         return {"subject": "this capture" if trial.source == "capture" else "this trial", **v.to_dict()}

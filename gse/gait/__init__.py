@@ -19,7 +19,7 @@ from gse.gait._reference import (Reference, ReferenceBand, compare_with_referenc
 from gse.gait._plausibility import implied_body_mass, plausibility_flags
 from gse.gait._smoothing import smooth
 from gse.gait._symmetry import DEFAULT_SUMMARY, SymmetryResult, si_undefined_reason, symmetry_index
-from gse.gait._verdict import Verdict, capture_verdict, run_verdict, study_verdict
+from gse.gait._verdict import Verdict, bypass_verdict, capture_verdict, run_verdict, study_verdict
 
 __all__ = [
     "CycleBand", "DEFAULT_SUMMARY", "GaitAnalysis", "GaitCycle", "HIP_SI_LIMIT_PERCENT", "KNEE_SI_LIMIT_PERCENT",
@@ -27,5 +27,5 @@ __all__ = [
     "compare_with_reference", "reference_summary", "reference_symmetry", "implied_body_mass", "plausibility_flags", "curve_residuals", "default_reference", "dimensionless_speed", "pool_bands", "published_reference",
     "published_references", "speed_class", "spatiotemporal_ranges", "leg_length_from_height", "analyze", "cycle_band", "detect_events",
     "gait_cycles", "marker_joint_angles", "marker_label", "normalise_cycles", "si_undefined_reason", "smooth", "suitable_for_robot",
-    "symmetry_index", "Verdict", "capture_verdict", "run_verdict", "study_verdict",
+    "symmetry_index", "Verdict", "bypass_verdict", "capture_verdict", "run_verdict", "study_verdict",
 ]

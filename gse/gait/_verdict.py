@@ -31,7 +31,7 @@ from typing import Any, Iterable
 from gse.gait._analysis import HIP_SI_LIMIT_PERCENT, KNEE_SI_LIMIT_PERCENT, suitable_for_robot
 from gse.gait._plausibility import G, GRF_PEAK_BW_RANGE, STANCE_HARD_RANGE
 
-__all__ = ["BAND_SHARE_LOW", "GRF_PEAK_HEALTHY_N_PER_KG", "KNOWN_DIFFERENCES", "STANCE_HEALTHY_PERCENT", "Verdict",
+__all__ = ["BAND_SHARE_LOW", "bypass_verdict", "GRF_PEAK_HEALTHY_N_PER_KG", "KNOWN_DIFFERENCES", "STANCE_HEALTHY_PERCENT", "Verdict",
            "capture_verdict", "run_verdict", "study_verdict"]
 
 STANCE_HEALTHY_PERCENT = 60.0
@@ -362,3 +362,32 @@ def study_verdict(reductions: list[dict], paper: dict, *, runs: list[dict] | Non
         else:
             points.append(f"All {len(runs)} runs are plausible as walking by stance and vertical GRF.")
     return Verdict(level, headline, points, sources, codes)
+
+
+# --- a bypass test of the OSL leg ------------------------------------------------------------
+
+def bypass_verdict(rmsd_deg: dict | None, paper_rmsd_deg: dict | None) -> Verdict:
+    """A bypass test's verdict: each joint's RMSD of the simulated leg against the benchmark, beside the
+    OSL-DNN paper's bypass RMSDs (its three able-bodied testers): within their span, below or above it."""
+    rmsd = {j: v for j, v in ((j, _f(v)) for j, v in (rmsd_deg or {}).items()) if v is not None}
+    if not rmsd:
+        return Verdict("unknown", "No verdict: this bypass test stored no joint RMSD.")
+    paper = paper_rmsd_deg or {}
+    points, above, codes = [], [], []
+    for j, v in rmsd.items():
+        ref = [x for x in (_f(p) for p in paper.get(j) or []) if x is not None]
+        if not ref:
+            points.append(f"{j.capitalize()}: RMSD {v:.1f}° (the paper gives none to compare).")
+            continue
+        lo, hi = min(ref), max(ref)
+        where = "within" if lo <= v <= hi else "below" if v < lo else "above"
+        if where == "above":
+            above.append(j)
+        points.append(f"{j.capitalize()}: RMSD {v:.1f}° against the benchmark, {where} the paper's "
+                      f"{lo:.1f}–{hi:.1f}° (testers AB1–AB3).")
+    if above:
+        codes.append("above_paper")
+        return Verdict("caution", f"The simulated leg follows the benchmark less closely than the paper's testers "
+                                  f"in {', '.join(above)}.", points, ["OSL-DNN paper, bypass tests (AB1–AB3)"], codes)
+    return Verdict("good", "The simulated leg follows the benchmark as closely as the paper's testers or closer.",
+                   points, ["OSL-DNN paper, bypass tests (AB1–AB3)"], codes)

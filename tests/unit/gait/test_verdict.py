@@ -85,3 +85,14 @@ def test_a_study_verdict_states_the_gap_from_the_paper_per_axis_and_its_explanat
     close = study_verdict([{"speed_mps": 1.0, "position_percent": {"x": 50.0, "y": 40.0, "z": 35.0}}], PAPER)
     assert close.level == "good" and close.headline.startswith("Close to the paper")
     assert study_verdict([], PAPER).level == "unknown"
+
+
+def test_a_bypass_verdict_reads_each_joint_against_the_papers_testers():
+    from gse.gait import bypass_verdict
+
+    v = bypass_verdict({"knee": 4.0, "ankle": 9.5}, {"knee": [3.1, 5.2, 4.4], "ankle": [4.0, 6.1, 5.0]})
+    assert v.level == "caution" and "in ankle" in v.headline
+    assert "Knee: RMSD 4.0° against the benchmark, within the paper's 3.1–5.2°" in v.points[0]
+    assert "above the paper's 4.0–6.1°" in v.points[1]
+    assert bypass_verdict({"knee": 2.0}, {"knee": [3.1, 5.2]}).level == "good"
+    assert bypass_verdict({}, None).level == "unknown"
