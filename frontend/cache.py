@@ -1,13 +1,15 @@
 """Built figures kept between page loads, for as long as what they show is unchanged.
 
 Building the Plotly figures of a study or a comparison is most of those pages' time (plotly
-validates every property; the curves are read from the artifact store), and the runs they show never
-change once stored. A figure set is kept under its page's key and a *data version*
-(``backend.services.dashboard.data_version``: trials, ended jobs, subjects' body masses, prosthesis
-names): a new trial, a finished analysis (or any job's end) or an edited subject or prosthesis makes a
-new version, so the figures are built again from the new data. ``frontend.warm`` builds the
-comparison's and the newest studies' figures as soon as a new version appears, so a clinician's first
-visit after a study finds them built.
+validates every property; the curves are read from the artifact store). A figure set is kept under its
+page's key and a *version* of what else it depends on: a trial's page under
+``backend.services.dashboard.data_version`` (trials, ended jobs, subjects' body masses, prosthesis
+names); a grid of runs (the comparison, a study) under its runs' trials and their analyses (the key)
+and ``grid_version`` (subjects' body size and side, prosthesis names, the lab's references). A new run
+changes the comparison's key, an edited subject or prosthesis the version, so the figures are built
+again from the new data; a finished analysis of a capture leaves a grid's figures as they are.
+``frontend.warm`` builds the comparison's and the newest studies' figures as soon as the lab's data
+changes, so a clinician's first visit after a study finds them built.
 
 One build per key at a time: a page asking for figures another thread is building waits for that
 build instead of doing the same work again (the warmer and a first visit, or two visitors).
@@ -33,8 +35,8 @@ _stats = {"hits": 0, "builds": 0, "waits": 0}
 def figures(version: tuple, key: tuple, build: Callable[[], list]) -> list:
     """``build()``'s figures for ``key``, built once per data version (their JSON rendered once too).
 
-    Take ``version`` with :func:`data_version` *before* loading what ``build`` reads: then the data a
-    cached entry was built from is never older than the version it is filed under.
+    Take ``version`` (:func:`data_version`, ``grid_version``) *before* loading what ``build`` reads: then
+    the data a cached entry was built from is never older than the version it is filed under.
     """
     full = (key, version)
     while True:

@@ -270,17 +270,23 @@ def prostheses_page(request: Request, db: SessionDep, viewer: PageViewer):
     return render(request, "prostheses.html", viewer, **dashboard.prostheses_document(db))
 
 
+def run_key(runs) -> tuple:
+    """A grid's runs in a figure-cache key: each stored run's trial and the analysis its curves come from
+    (a stored run's streams and summary never change; a new run is a new trial)."""
+    return tuple((r.trial.id, r.trial.analysis_job_id) for r in runs if r.trial)
+
+
 def compare_figures(db, wanted: list[str], subject: str | None, speed: str, controller: str) -> tuple[dict, list]:
     """The comparison page's document and its figures (from the figure cache; ``frontend.warm`` builds
     the default views ahead of the first visit through this same function)."""
     from frontend import cache
 
-    version = dashboard.data_version(db)
+    version = dashboard.grid_version(db)
     doc = dashboard.compare_document(db, wanted, subject, speed)
     runs = doc["runs"]
     figs = []
     if runs:
-        key = ("compare", tuple(r.trial.id for r in runs if r.trial), controller)
+        key = ("compare", run_key(runs), controller)
         figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, controller))
     return doc, figs
 
@@ -444,12 +450,12 @@ def study_context(db, job) -> dict:
     """What a study's page and report show: its job document, runs, figures and tables."""
     from frontend import cache
 
-    version = dashboard.data_version(db)
+    version = dashboard.grid_version(db)
     doc = dashboard.study_document(db, job)
     runs = panels.by_speed(doc["runs"])
     figs = []
     if runs:
-        key = ("study", job.id, tuple(r.trial.id for r in runs if r.trial))
+        key = ("study", job.id, run_key(runs))
         figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, "ann"))
     names = doc["names"]
     params = job.params or {}

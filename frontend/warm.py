@@ -1,7 +1,9 @@
 """Builds the expensive pages' figures ahead of their first visit: whenever the lab's data version
 changes (a run stored, a study or an analysis ended, a subject or prosthesis edited), the comparison
 page's default views (every hip prosthesis, all speeds, each controller) and the newest studies' pages
-are built into ``frontend.cache`` through the same functions the pages use, so their keys match.
+are looked up in ``frontend.cache`` through the same functions the pages use (so their keys match) and
+built where they are missing: a new run or study builds them; an analysis or any other job's end only
+costs the look-up.
 
 One daemon thread in the web process, at a lower CPU priority (nice +10 on Linux) than the threads
 that answer requests; `gse serve` starts it (``GSE_PAGE_WARM_INTERVAL_S``, 0: off).

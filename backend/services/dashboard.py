@@ -12,7 +12,8 @@ from typing import Any
 from sqlalchemy import func, select
 from sqlalchemy.orm import Session, selectinload
 
-from backend.db.models import TERMINAL, Benchmark, Job, JobLog, Prosthesis, Subject, TrainedModel, Trial, User
+from backend.db.models import TERMINAL, Benchmark, GaitReference, Job, JobLog, Prosthesis, Subject, TrainedModel, Trial, \
+    User
 from backend.services import jobs as job_service
 from backend.services.errors import NotFound
 from backend.services.models import model_document
@@ -35,6 +36,19 @@ def data_version(db: Session) -> tuple:
     subjects = tuple(db.execute(select(Subject.id, Subject.mass_kg, Subject.group).order_by(Subject.id)).all())
     names = tuple(db.execute(select(Prosthesis.slug, Prosthesis.name).order_by(Prosthesis.id)).all())
     return tuple(trials), tuple(ended), hash(subjects), hash(names)
+
+
+def grid_version(db: Session) -> tuple:
+    """What the figures of a grid of simulated runs (the comparison, a study) depend on besides the runs
+    themselves, which their cache key names with each trial's analysis: the subjects' body size and
+    prosthetic side (per-kg curves, which side is drawn), the prostheses' names (the legends) and the
+    lab's references (versioned rows: a new one is a new id). A finished analysis of a capture or any
+    other job's end leaves it as it is, so those figures are not built again for it."""
+    subjects = tuple(db.execute(select(Subject.id, Subject.mass_kg, Subject.height_cm, Subject.group,
+                                       Subject.amputated_side).order_by(Subject.id)).all())
+    names = tuple(db.execute(select(Prosthesis.slug, Prosthesis.name).order_by(Prosthesis.id)).all())
+    refs = db.execute(select(func.count(GaitReference.id), func.max(GaitReference.id))).one()
+    return hash(subjects), hash(names), tuple(refs)
 
 
 def user(db: Session, user_id: int) -> User | None:
@@ -407,7 +421,7 @@ def study_document(db: Session, job: Job) -> dict[str, Any]:
             "names": prosthesis_names(db)}
 
 
-__all__ = ["Run", "bypass_result", "compare_document", "data_version", "home_document", "job_form_options",
+__all__ = ["Run", "bypass_result", "compare_document", "data_version", "grid_version", "home_document", "job_form_options",
            "job_page_document", "job_row", "jobs_document", "latest_evaluation", "model_row", "model_rows",
            "models_document", "newest_studies", "prostheses_document", "related_document", "rig_runs", "studies_document",
            "study_document", "study_job", "subject_document", "subjects_document", "trial_page_document",

@@ -111,3 +111,26 @@ def test_the_warmer_builds_the_comparison_before_its_first_visit(client, users):
         page = client.get(f"/prostheses/compare?controller={controller}")
         assert page.status_code == 200 and 'data-figure="grid-interface"' in page.text
     assert cache.stats()["builds"] == built  # both visits found their figures built
+
+
+def test_the_comparison_is_built_again_for_a_renamed_prosthesis_but_not_for_an_unrelated_capture(client, users):
+    from backend.db.models import Prosthesis
+    from frontend import cache
+
+    cache.clear()
+    with session_scope() as db:
+        capture, rec, subject = _capture(db)
+        _run(db, capture, rec, subject, "otto-7e7", stance=55.0, grf=10.5, rmse_m=0.0009)
+    _log_in(client)
+    assert 'data-figure="grid-interface"' in client.get("/prostheses/compare").text
+    built = cache.stats()["builds"]
+    with session_scope() as db:
+        _capture(db, seed=5)  # another capture: the lab's data changed, the comparison's runs did not
+    client.get("/prostheses/compare")
+    assert cache.stats()["builds"] == built
+    with session_scope() as db:
+        db.scalar(select(Prosthesis).where(Prosthesis.slug == "otto-7e7")).name = "Otto 7E7 Mark II"
+    page = client.get("/prostheses/compare").text
+    assert cache.stats()["builds"] == built + 1
+    m = re.search(r'data-figure="grid-interface">(.*?)</script>', page, re.S)
+    assert "Otto 7E7 Mark II" in json.dumps(json.loads(m.group(1)))
