@@ -256,7 +256,7 @@ def subject_page(subject_id: IdPath, request: Request, db: SessionDep, viewer: P
     s, sym = doc["subject"], doc["symmetry"]
     figs = []
     if sym["rows"]:
-        figs.append(si_figure("subject-si", f"Symmetry index of {s.code}'s captures (Fig. 10)",
+        figs.append(si_figure("subject-si", f"Symmetry index of {s.code}'s captures (paper Fig. 10)",
                               [(f"{s.code}, mean over {sym['n_trials']} capture(s)", sym["rows"])]))
     return render(request, "subject.html", viewer, subject=s, trials=doc["trials"], symmetry=sym, figures=figs,
                   prostheses=doc["prostheses"], names=doc["names"], grid=simulated_grid(doc["runs"]),
@@ -270,22 +270,36 @@ def prostheses_page(request: Request, db: SessionDep, viewer: PageViewer):
     return render(request, "prostheses.html", viewer, **dashboard.prostheses_document(db))
 
 
+def run_key(runs) -> tuple:
+    """A grid's runs in a figure-cache key: each stored run's trial and the analysis its curves come from
+    (a stored run's streams and summary never change; a new run is a new trial)."""
+    return tuple((r.trial.id, r.trial.analysis_job_id) for r in runs if r.trial)
+
+
+def compare_figures(db, wanted: list[str], subject: str | None, speed: str, controller: str) -> tuple[dict, list]:
+    """The comparison page's document and its figures (from the figure cache; ``frontend.warm`` builds
+    the default views ahead of the first visit through this same function)."""
+    from frontend import cache
+
+    version = dashboard.grid_version(db)
+    doc = dashboard.compare_document(db, wanted, subject, speed)
+    runs = doc["runs"]
+    figs = []
+    if runs:
+        key = ("compare", run_key(runs), controller)
+        figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, controller))
+    return doc, figs
+
+
 @router.get("/prostheses/compare")
 def compare_page(request: Request, db: SessionDep, viewer: PageViewer,
                  p: Annotated[list[str], Query(max_length=10)] = [],
                  controller: Annotated[str, Query(max_length=20)] = "ann",
                  subject: Annotated[str, Query(max_length=32)] = "",
                  speed: Annotated[str, Query(max_length=12)] = ""):
-    from frontend import cache
-
-    version = dashboard.data_version(db)
-    doc = dashboard.compare_document(db, p, subject or None, speed)
-    hips, runs = doc["hips"], doc["runs"]
     ctrl = controller if controller in ("ann", "position") else "ann"
-    figs = []
-    if runs:
-        key = ("compare", tuple(r.trial.id for r in runs if r.trial), ctrl)
-        figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, ctrl))
+    doc, figs = compare_figures(db, p, subject or None, speed, ctrl)
+    hips, runs = doc["hips"], doc["runs"]
     legs = panels.leg_rows(doc["leg_runs"], doc["names"])
     return render(request, "compare.html", viewer, hips=hips, chosen=doc["chosen"], controller=ctrl, subject=subject,
                   legs=legs, subjects=doc["subjects"], runs=runs, figures=figs, table=panels.interface_table(runs, ctrl),
@@ -319,12 +333,15 @@ def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageV
     t, related = page["trial"], page["related"]
     runs = related.pop("replay_runs")
     related["replays"] = simulated_grid(runs) if runs else None
+    from frontend.verdicts import trial_verdict
+
+    verdict = trial_verdict(t, related.pop("siblings"), page["bypass"])
     figs = cache.figures(version, ("trial", t.id), lambda: panels.trial_figures(db, t, bypass=page["bypass"]))
     return render(request, "trial.html", viewer, trial=t, doc=page["doc"], analysis=t.analysis, pending=page["pending"],
                   figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=page["producer"],
                   prosthetic_side=data.prosthetic_side(t), bypass=page["bypass"],
                   has_3d=any(s.name in THREE_D_STREAMS for s in t.streams), related=related,
-                  marks=panels.trial_marks(db, t))
+                  marks=panels.trial_marks(db, t), page_verdict=verdict)
 
 
 @router.get("/trials/{trial_id}/report.html")
@@ -433,19 +450,23 @@ def study_context(db, job) -> dict:
     """What a study's page and report show: its job document, runs, figures and tables."""
     from frontend import cache
 
-    version = dashboard.data_version(db)
+    version = dashboard.grid_version(db)
     doc = dashboard.study_document(db, job)
     runs = panels.by_speed(doc["runs"])
     figs = []
     if runs:
-        key = ("study", job.id, tuple(r.trial.id for r in runs if r.trial))
+        key = ("study", job.id, run_key(runs))
         figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, "ann"))
     names = doc["names"]
     params = job.params or {}
-    return {"study": doc["study"], "runs": runs, "figures": figs,
+    from frontend.verdicts import study_verdict
+
+    reductions = panels.reductions(runs, job.result)
+    verdict = study_verdict(reductions, panels.PAPER_REDUCTION_1MPS, runs, params) if job.result else None
+    return {"study": doc["study"], "runs": runs, "figures": figs, "page_verdict": verdict,
             "table": panels.interface_table(runs, "ann"), "table_position": panels.interface_table(runs, "position"),
             "si_rows": panels.si_table(runs, "ann"), "si_rows_position": panels.si_table(runs, "position"),
-            "reductions": panels.reductions(runs, job.result), "paper": panels.PAPER_REDUCTION_1MPS,
+            "reductions": reductions, "paper": panels.PAPER_REDUCTION_1MPS,
             "ablation": panels.ablation(job.result, names), "ranking": panels.ranking(job.result, names),
             "legs": panels.leg_comparison(job.result, names),
             "prosthesis_names": [names.get(x, x) for x in params.get("prostheses") or []], "prosthesis_label": names,
