@@ -25,7 +25,7 @@ __all__ = ["CONTROLLER_LABELS", "PARAMETER_LABELS", "QUANTITY_LABELS", "Run", "a
 
 Session = Trial = Any  # the request's database session and a trial row, as the services hand them over
 
-PER_KG = ("grf_vertical", "hip_moment", "knee_moment", "ankle_moment")  # shown per kg of body mass
+PER_KG = ("grf_vertical", "grf_anteroposterior", "grf_mediolateral", "hip_moment", "knee_moment", "ankle_moment")  # shown per kg of body mass
 
 
 @dataclass
@@ -77,7 +77,8 @@ def trial_cycles(db: Session, trial: Trial) -> dict[str, dict[str, dict]]:
     return out
 
 
-SIMULATED_CYCLE_STREAMS = ("grf_left", "grf_right", "joint_angles", "joint_moments")
+SIMULATED_CYCLE_STREAMS = ("grf_left", "grf_right", "joint_angles", "joint_moments", "pelvis_orientation")
+PLANE_KEY = "{}@plane"  # cycles key of a plane angle (gse.gait._planes), beside the analysis' own quantities
 SKIP_STREAMS = ("emg", "ann_terms", "robot_joint_torques", "robot_joint_reference", "robot_joint_positions",
                 "pelvis_position_reference", "pelvis_orientation_reference")
 
@@ -108,7 +109,38 @@ def _complete_cycles(trial: Trial, have: dict[str, dict[str, dict]]) -> dict[str
                 continue
             if band is not None and band.n > 0:
                 out.setdefault(q, {})[side] = band.to_dict()
+    _complete_report_cycles(rec, out)
     return out
+
+
+def _complete_report_cycles(rec, out: dict[str, dict[str, dict]]) -> None:
+    """The clinical report's curves the analysis does not store: pelvis, hip, knee and ankle angles in
+    three planes (under ``PLANE_KEY``, each band naming the stream it came from) and the GRF's
+    anterior-posterior and medio-lateral components, cut at the same events."""
+    from gse.errors import GSEError
+    from gse.gait._planes import PLANE_QUANTITIES, grf_component_bands, plane_band
+
+    for q in PLANE_QUANTITIES:
+        key = PLANE_KEY.format(q)
+        for side in ("left", "right"):
+            if side in out.get(key, {}):
+                continue
+            try:
+                found = plane_band(rec, rec.events, q, side)
+            except (GSEError, ValueError, KeyError, IndexError):
+                continue
+            if found is not None and found[0].n > 0:
+                out.setdefault(key, {})[side] = {**found[0].to_dict(), "source": found[1]}
+    for side in ("left", "right"):
+        if all(side in out.get(q, {}) for q in ("grf_anteroposterior", "grf_mediolateral")):
+            continue
+        try:
+            bands = grf_component_bands(rec, rec.events, side)
+        except (GSEError, ValueError, KeyError, IndexError):
+            continue
+        for q in ("grf_anteroposterior", "grf_mediolateral"):
+            if q in bands and bands[q].n > 0:
+                out.setdefault(q, {})[side] = bands[q].to_dict()
 
 
 def per_kg(band: Band, quantity: str, mass_kg: float | None) -> Band:

@@ -7,6 +7,7 @@ Okabe–Ito palette, which stays readable with colour-vision deficiencies.
 
 from __future__ import annotations
 
+import json
 import textwrap
 from dataclasses import dataclass, field
 
@@ -30,17 +31,31 @@ class Figure:
 
     id: str
     title: str
-    figure: go.Figure
+    figure: go.Figure | None  # None: a heading and its caption only (e.g. a plane the file does not carry)
     caption: str = ""
     _json: str | None = field(default=None, repr=False, compare=False)
 
     def json(self) -> str:
+        """The figure as compact JSON: floats to 5 significant digits (what a screen can show), no spaces."""
         if self._json is None:
-            self._json = pio.to_json(self.figure, validate=False, remove_uids=True)
+            if self.figure is None:
+                return ""
+            doc = json.loads(pio.to_json(self.figure, validate=False, remove_uids=True))
+            self._json = json.dumps(_compact(doc), separators=(",", ":"), ensure_ascii=False)
         return self._json
 
     def trace_names(self) -> list[str]:
-        return [t.name for t in self.figure.data if t.name]
+        return [t.name for t in self.figure.data if t.name] if self.figure is not None else []
+
+
+def _compact(v):
+    if isinstance(v, float):
+        return float(f"{v:.5g}") if v == v and v not in (float("inf"), float("-inf")) else None
+    if isinstance(v, list):
+        return [_compact(x) for x in v]
+    if isinstance(v, dict):
+        return {k: _compact(x) for k, x in v.items()}
+    return v
 
 
 @dataclass
@@ -97,11 +112,22 @@ class Panel:
     y_label: str
     curves: list[Curve]
     reference: Band | None = None
+    note: str = ""  # written across a panel without curves ("not in this file")
+
+
+@dataclass
+class ToeOff:
+    """A vertical line at the mean toe off of one side (% of its gait cycle)."""
+
+    name: str
+    percent: float
+    color: str
 
 
 def cycle_panels(fig_id: str, title: str, panels: list[Panel], cols: int = 1, caption: str = "",
-                 height_per_row: int = 300) -> Figure:
-    """Gait-cycle panels (0–100 %), each with the reference band behind its curves."""
+                 height_per_row: int = 300, toe_off: list[ToeOff] | None = None) -> Figure:
+    """Gait-cycle panels (0–100 %), each with the reference band behind its curves, and a dashed
+    vertical line at each side's mean toe off on every panel that has curves."""
     rows = (len(panels) + cols - 1) // cols
     height = max(360, 80 + rows * height_per_row)
     plot_h = height - 40 - 100
@@ -121,9 +147,19 @@ def cycle_panels(fig_id: str, title: str, panels: list[Panel], cols: int = 1, ca
                                    dash=cv.dash, show_sd=cv.show_sd):
                 fig.add_trace(tr, row=r, col=c)
             seen.add(cv.name)
+        if p.curves:
+            for to in toe_off or []:
+                fig.add_vline(x=to.percent, line=dict(color=to.color, width=1.3, dash="dash"), row=r, col=c)
+        elif p.note:
+            axis = "" if i == 0 else str(i + 1)
+            fig.add_annotation(text=p.note, xref=f"x{axis} domain", yref=f"y{axis} domain", x=0.5, y=0.5,
+                               showarrow=False, font=dict(size=13, color="#4a4f57"))
         fig.update_xaxes(title_text="Gait cycle (%)", range=[0, 100], dtick=20, row=r, col=c,
                          title_standoff=4)
-        fig.update_yaxes(title_text=p.y_label, row=r, col=c)
+        fig.update_yaxes(title_text=p.y_label, row=r, col=c, showticklabels=bool(p.curves or p.reference))
+    for to in toe_off or []:  # the lines in the legend: one line trace each, outside the plotted range
+        fig.add_trace(go.Scatter(x=[None], y=[None], mode="lines", name=to.name, hoverinfo="skip",
+                                 line=dict(color=to.color, width=1.3, dash="dash")), row=1, col=1)
     _layout(fig, height=height, margin=dict(l=70, r=20, t=40, b=100))
     return Figure(fig_id, title, fig, caption)
 

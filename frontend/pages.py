@@ -324,7 +324,7 @@ def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageV
                   figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=page["producer"],
                   prosthetic_side=data.prosthetic_side(t), bypass=page["bypass"],
                   has_3d=any(s.name in THREE_D_STREAMS for s in t.streams), related=related,
-                  marks=panels.trial_marks(db, t))
+                  marks=panels.trial_marks(db, t), stp=panels.spatiotemporal_table(db, t))
 
 
 @router.get("/trials/{trial_id}/report.html")

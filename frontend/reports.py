@@ -1,7 +1,7 @@
 """Reports: a trial or a study as ONE self-contained HTML file that opens offline.
 
-The file carries plotly.js inline (from the installed plotly package), every figure as JSON, the
-tables, and for a trial a static 3D snapshot of its scene (viser's ``scene.as_html()``) in an
+The file carries plotly.js once (its basic bundle, vendored beside the pages' full one and of the same
+version, gzip-compressed and inflated by the browser), every figure as compact JSON, the tables, and for a trial a static 3D snapshot of its scene (viser's ``scene.as_html()``) in an
 iframe's ``srcdoc``. It references no URL.
 """
 
@@ -17,11 +17,24 @@ from frontend.data import prosthetic_side
 HERE = Path(__file__).resolve().parent
 
 
-@lru_cache(maxsize=1)
-def _plotly_js() -> str:
-    from frontend.web import PLOTLY_JS
+# plotly.js's basic bundle (scatter and bar traces: all a report draws), the pages' plotly.js version
+PLOTLY_BASIC_JS = HERE / "static" / "vendor" / "plotly-basic-4.1.1.min.js"
 
-    return PLOTLY_JS.read_text(encoding="utf-8")
+
+@lru_cache(maxsize=1)
+def _plotly_js_gz() -> tuple[str, int]:
+    """plotly.js's basic bundle gzip-compressed and base64-encoded (0.53 MB of text for 1.19 MB of
+    JavaScript), and its length uncompressed: the report carries the library once, inflated by the browser."""
+    import base64
+    import gzip
+
+    raw = PLOTLY_BASIC_JS.read_bytes()
+    return base64.b64encode(gzip.compress(raw, compresslevel=9, mtime=0)).decode("ascii"), len(raw)
+
+
+def _plotly_args() -> dict:
+    gz, n = _plotly_js_gz()
+    return {"plotly_js_gz": gz, "plotly_gz_length": n}
 
 
 @lru_cache(maxsize=1)
@@ -57,8 +70,9 @@ def trial_report_html(db, trial, user) -> str:
             scene_error = f"No 3D snapshot: {exc}"
     return _with_csp(_env().get_template("report_trial.html").render(
         trial=trial, doc=trial_document(db, trial), analysis=trial.analysis, figures=figs, scene_html=scene,
-        scene_error=scene_error, plotly_js=_plotly_js(), summary=(trial.meta or {}).get("summary") or {},
-        prosthetic_side=prosthetic_side(trial), marks=panels.trial_marks(db, trial), **_stamp(user)), scene)
+        scene_error=scene_error, **_plotly_args(), summary=(trial.meta or {}).get("summary") or {},
+        prosthetic_side=prosthetic_side(trial), marks=panels.trial_marks(db, trial),
+        stp=panels.spatiotemporal_table(db, trial), **_stamp(user)), scene)
 
 
 def study_report_html(db, job, user) -> str:
@@ -76,7 +90,7 @@ def study_report_html(db, job, user) -> str:
         except Exception:
             scene = None
     return _with_csp(_env().get_template("report_study.html").render(
-        plotly_js=_plotly_js(), scene_html=scene, scene_run=shown, report=True, **ctx, **_stamp(user)), scene)
+        **_plotly_args(), scene_html=scene, scene_run=shown, report=True, **ctx, **_stamp(user)), scene)
 
 
 def _with_csp(html: str, scene_html: str | None) -> str:

@@ -20,6 +20,8 @@ CONTROLLER_LABELS = {"ann": "ANN control", "position": "position control"}
 # Display names of the gait quantities (cycles documents carry deg, deg/s, N, N·m).
 QUANTITY_LABELS = {
     "grf_vertical": "Vertical ground reaction force",
+    "grf_anteroposterior": "Anterior-posterior ground reaction force",
+    "grf_mediolateral": "Medio-lateral ground reaction force",
     "hip_angle": "Hip flexion angle", "hip_velocity": "Hip angular velocity", "hip_moment": "Hip flexion moment",
     "knee_angle": "Knee flexion angle", "knee_velocity": "Knee angular velocity", "knee_moment": "Knee flexion moment",
     "ankle_angle": "Ankle dorsiflexion angle", "ankle_velocity": "Ankle angular velocity",

@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from gse.errors import GSEError, NoGaitError
-from gse.gait._cycles import QUANTITIES, CycleBand, GaitCycle, _band, gait_cycles, quantity_signal
+from gse.gait._cycles import QUANTITIES, CycleBand, GaitCycle, _band, gait_cycles, loaded_cycles, quantity_signal
 from gse.gait._events import DEFAULT_THRESHOLD_N, detect_events, is_lab_capture, lab_events, marker_label
 from gse.gait._kinematics import marker_joint_angles
 from gse.gait._symmetry import DEFAULT_SUMMARY, SymmetryResult, cycle_symmetry, segment_summary
@@ -143,7 +143,9 @@ def _analyze(recording: Recording, subject_mass_kg: float | None, threshold_n: f
                 continue
             signals.setdefault(q, {})[side] = sig
             if cycles[side]:
-                bands.setdefault(q, {})[side] = _band(q, side, sig, cycles[side])
+                # force bands over the strides the plates measured (overground, the others read zero)
+                cs = loaded_cycles(sig[0], sig[1], cycles[side], threshold_n) if q == "grf_vertical" else cycles[side]
+                bands.setdefault(q, {})[side] = _band(q, side, sig, cs)
 
     symmetry = []
     for q, by_side in signals.items():
@@ -236,6 +238,12 @@ def _spatiotemporal(recording: Recording, events: list[GaitEvent], cycles: dict[
         st["step_length_m"] = {side: _num(np.mean(v)) if len(v) else None for side, v in steps.items()}
         if all(len(v) for v in steps.values()):
             st["stride_length_m"] = _num(np.mean(steps["left"]) + np.mean(steps["right"]))
+    widths = _step_widths(recording, events)
+    if widths is not None and widths.size:
+        st["step_width_m"] = _num(np.mean(widths))
+    ds = _double_support(events, cycles)
+    if any(v is not None for v in ds.values()):
+        st["double_support_percent"] = ds
     excursion = _pelvis_excursion(recording, cycles)
     if excursion is not None:
         st["pelvis_excursion_m"] = excursion
@@ -279,6 +287,59 @@ def _step_lengths(recording: Recording, events: list[GaitEvent]) -> dict[str, np
         d = np.interp(hs, t, along[side], left=np.nan, right=np.nan) - \
             np.interp(hs, t, along[other], left=np.nan, right=np.nan)
         out[side] = d[np.isfinite(d)]
+    return out
+
+
+def _foot_points(recording: Recording) -> tuple[dict[str, np.ndarray], str] | None:
+    """Per side the heel marker's path (the ankle marker's where a heel is missing) in the ground plane."""
+    for part in ("heel", "ankle"):
+        labels = {side: marker_label(recording, side, part) for side in SIDES}
+        if None not in labels.values():
+            return {side: recording.marker(labels[side])[:, :2] for side in SIDES}, part
+    return None
+
+
+def _step_widths(recording: Recording, events: list[GaitEvent]) -> np.ndarray | None:
+    """Step width at each heel strike: the distance across the walking direction between the striking
+    foot's heel (ankle) marker and the other foot's, in the ground plane (m); None without those markers."""
+    found = _foot_points(recording)
+    if found is None or not recording.has("markers"):
+        return None
+    feet, _part = found
+    t = recording.stream("markers").time
+    fwd = _walking_direction(feet)
+    across = np.array([-fwd[1], fwd[0]])
+    side_of = {side: feet[side] @ across for side in SIDES}
+    out = []
+    for side, other in (("right", "left"), ("left", "right")):
+        hs = np.array([e.heel_strike_s for e in events if e.side == side and e.heel_strike_s is not None])
+        if hs.size == 0:
+            continue
+        d = np.interp(hs, t, side_of[side], left=np.nan, right=np.nan) - \
+            np.interp(hs, t, side_of[other], left=np.nan, right=np.nan)
+        out.append(np.abs(d[np.isfinite(d)]))
+    return np.concatenate(out) if out else np.empty(0)
+
+
+def _double_support(events: list[GaitEvent], cycles: dict[str, list[GaitCycle]]) -> dict[str, float | None]:
+    """Per side, the mean share of its gait cycle with both feet on the ground (%): from its heel strike
+    to the other foot's toe off, plus from the other foot's heel strike to its own toe off. Only cycles
+    whose four events are all known count."""
+    out = {}
+    for side, other in (("right", "left"), ("left", "right")):
+        off = np.array(sorted(e.toe_off_s for e in events if e.side == other and e.toe_off_s is not None))
+        on = np.array(sorted(e.heel_strike_s for e in events if e.side == other and e.heel_strike_s is not None))
+        shares = []
+        for c in cycles.get(side, []):
+            if c.toe_off_s is None:
+                continue
+            first_off = off[(off > c.start_s) & (off < c.toe_off_s)]
+            other_on = on[(on > c.start_s) & (on < c.toe_off_s)]
+            if first_off.size != 1 or other_on.size != 1 or not first_off[0] < other_on[0]:
+                continue
+            both = (first_off[0] - c.start_s) + (c.toe_off_s - other_on[0])
+            shares.append(100.0 * both / c.duration_s)
+        out[side] = _num(np.mean(shares)) if shares else None
     return out
 
 

@@ -146,12 +146,32 @@ def normalise_cycles(time: np.ndarray, values: np.ndarray, cycles: list[GaitCycl
     return curves[keep], keep
 
 
+# A cycle's ground reaction force counts when the foot is on a force plate for this share of its stance
+# (overground, most strides miss the plates: their force is zero, not the foot's).
+LOADED_STANCE_SHARE = 0.9
+
+
+def loaded_cycles(time: np.ndarray, fz: np.ndarray, cycles: list[GaitCycle],
+                  threshold_n: float = DEFAULT_THRESHOLD_N) -> list[GaitCycle]:
+    """The cycles whose stance (heel strike to toe off) carries vertical force above ``threshold_n`` for
+    at least :data:`LOADED_STANCE_SHARE` of its samples: the strides whose force the recording measured."""
+    out = []
+    for c in cycles:
+        end = c.toe_off_s if c.toe_off_s is not None else c.start_s + 0.6 * c.duration_s
+        sel = (time >= c.start_s) & (time <= end)
+        if sel.sum() >= 2 and np.mean(np.nan_to_num(fz[sel]) > threshold_n) >= LOADED_STANCE_SHARE:
+            out.append(c)
+    return out
+
+
 def cycle_band(recording: Recording, events: list[GaitEvent], quantity: str, side: str) -> CycleBand:
     """Mean ± SD band of ``quantity`` over ``side``'s complete cycles (n = 0 when none are usable)."""
     signal = quantity_signal(recording, quantity, side)
     if signal is None:
         raise GaitDataError(f"the recording has no data for {quantity} on the {side} side")
     cycles = gait_cycles(events)[side]
+    if quantity == "grf_vertical":
+        cycles = loaded_cycles(signal[0], signal[1], cycles)
     return _band(quantity, side, signal, cycles)
 
 

@@ -15,8 +15,13 @@ band. Their quantities are Plug-in Gait's; the mapping onto ours is in :data:`PI
   positive, in N·mm/kg; ours are flexion/dorsiflexion positive in N·m/kg: sign −1, scale 1/1000;
 - the file holds mean ∓ 1 SD as lower and upper edges: mean = (lower + upper)/2, SD = (upper − lower)/2,
   at 2 % steps, interpolated linearly to our 1 % grid;
-- neither set has a vertical GRF band; spatiotemporal ranges (stance/swing %, cadence, stride time)
-  come from ``stp/Normals.txt`` (adults 18–69 years, the pace whose velocity range holds the speed).
+- the frontal (``Y``) and transverse (``Z``) planes of pelvis, hip and knee, the ankle's frontal plane
+  and the foot progression angle (``FootProgressAngles Z``) map one to one (sign +1, deg); a component
+  the file holds as zeros throughout (Schwartz 2008's ankle ``Y`` and ``Z``) is taken as absent;
+- neither set has a GRF band; spatiotemporal ranges (speed, cadence, stride time, stride and step
+  length, step width, stance/swing % and double support %) come from ``stp/Normals.txt`` (adults
+  18–69 years, the pace whose velocity range holds the speed); its "Stride Width" column is GAITRite's
+  heel-to-heel base of support, our step width.
 """
 
 from __future__ import annotations
@@ -45,6 +50,15 @@ PIG_MAP: dict[str, tuple[str, str, float, float, str]] = {
     "knee_angle": ("KneeAngles", "X", 1.0, 1.0, "deg"),
     "ankle_angle": ("AnkleAngles", "X", 1.0, 1.0, "deg"),
     "pelvis_tilt": ("PelvisAngles", "X", 1.0, 1.0, "deg"),
+    # the frontal and transverse planes, in the same (Plug-in Gait) conventions as gse.gait._planes
+    "pelvis_obliquity": ("PelvisAngles", "Y", 1.0, 1.0, "deg"),
+    "pelvis_rotation": ("PelvisAngles", "Z", 1.0, 1.0, "deg"),
+    "hip_adduction": ("HipAngles", "Y", 1.0, 1.0, "deg"),
+    "hip_rotation": ("HipAngles", "Z", 1.0, 1.0, "deg"),
+    "knee_adduction": ("KneeAngles", "Y", 1.0, 1.0, "deg"),
+    "knee_rotation": ("KneeAngles", "Z", 1.0, 1.0, "deg"),
+    "ankle_inversion": ("AnkleAngles", "Y", 1.0, 1.0, "deg"),
+    "foot_progression": ("FootProgressAngles", "Z", 1.0, 1.0, "deg"),
     "hip_moment": ("HipMoment", "X", -1.0, 1e-3, "N·m/kg"),
     "knee_moment": ("KneeMoment", "X", -1.0, 1e-3, "N·m/kg"),
     "ankle_moment": ("AnkleMoment", "X", -1.0, 1e-3, "N·m/kg"),
@@ -169,7 +183,8 @@ def _bands(pig: dict) -> dict[str, ReferenceBand]:
     out = {}
     for q, (name, axis, *_rest) in PIG_MAP.items():
         rows = (pig.get(name) or {}).get(axis)
-        if rows:
+        # a component the source leaves at zero throughout (Schwartz 2008's ankle frontal plane) is not in it
+        if rows and any(r[1] != 0.0 or r[2] != 0.0 for r in rows):
             out[q] = _band_from_pig(rows, q)
     return out
 
@@ -181,7 +196,8 @@ def _stp_rows() -> list[list[str]]:
 
 
 _STP_COLUMNS = {"speed_mps": (4, 0.01), "cadence_steps_per_min": (6, 1.0), "stride_time_s": (8, 1.0),
-                "stride_length_m": (12, 0.01), "swing_percent": (18, 1.0), "stance_percent": (20, 1.0)}
+                "stride_length_m": (12, 0.01), "step_length_m": (14, 0.01), "step_width_m": (16, 0.01),
+                "swing_percent": (18, 1.0), "stance_percent": (20, 1.0), "double_support_percent": (24, 1.0)}
 
 
 def spatiotemporal_ranges(speed_mps: float | None = None, pace: str | None = None) -> dict:

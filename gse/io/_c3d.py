@@ -171,6 +171,10 @@ def read_c3d(path: str | Path) -> Recording:
         stream = Stream("markers", xyz.reshape(len(xyz), -1), [f"{m}_{a}" for m in names for a in "xyz"],
                         point_rate, "m", "lab", 0.0)
         rec.add(fill_gaps(stream, source, notes, keep_long=True))
+    if points.shape[1] > 0 and point_rate > 0:
+        angles = _model_angles(c, points, point_rate, notes)
+        if angles is not None:
+            rec.add(angles)
     if plates:
         for s in _plate_streams(c, plates, R, analog_rate, source, notes, rec.meta):
             rec.add(s)
@@ -196,6 +200,48 @@ def read_c3d(path: str | Path) -> Recording:
     if not rec.streams:
         raise GaitDataError("the file holds neither markers nor analog channels", source)
     return rec
+
+
+# Plug-in Gait (and CGM) joint-angle outputs -> our channel names per component (X sagittal, Y frontal,
+# Z transverse), in the model's own sign conventions (those of the published normative bands)
+MODEL_ANGLE_COMPONENTS = {
+    "Pelvis": ("pelvis_tilt", "pelvis_obliquity", "pelvis_rotation"),
+    "Hip": ("hip_flexion", "hip_adduction", "hip_rotation"),
+    "Knee": ("knee_flexion", "knee_adduction", "knee_rotation"),
+    "Ankle": ("ankle_dorsiflexion", "ankle_inversion", "ankle_rotation"),
+    "FootProgress": (None, None, "foot_progression"),
+}
+_MODEL_ANGLE = re.compile(r"^(?:.*:)?([LR])(Pelvis|Hip|Knee|Ankle|FootProgress)Angles?$")
+
+
+def _model_angles(c, points, rate: float, notes: list[str]) -> Stream | None:
+    """The file's own model joint angles (Plug-in Gait ``LHipAngles`` …, in POINT:ANGLES) as one
+    ``model_angles`` stream in rad, channels ``hip_flexion_l``, ``hip_adduction_l``, … (see
+    :data:`MODEL_ANGLE_COMPONENTS`); None when the file has none. Missing frames (NaN or 0, 0, 0) stay NaN."""
+    listed = {str(x).strip() for x in (_param(c, "POINT", "ANGLES") or [])}
+    if not listed:
+        return None
+    unit = str(_first(c, "POINT", "ANGLE_UNITS", "deg") or "deg").strip().lower()
+    factor = np.pi / 180.0 if unit.startswith("deg") else 1.0
+    labels = _labels(c, "POINT", points.shape[1])
+    channels, columns = [], []
+    for i, lb in enumerate(labels):
+        m = _MODEL_ANGLE.match(lb)
+        if lb not in listed or m is None:
+            continue
+        side, joint = m.groups()
+        xyz = np.array(points[:3, i, :], dtype=float).T
+        xyz[np.all(xyz == 0.0, axis=1)] = np.nan
+        for k, name in enumerate(MODEL_ANGLE_COMPONENTS[joint]):
+            ch = f"{name}_{side.lower()}" if name else None
+            if ch and ch not in channels and np.isfinite(xyz[:, k]).any():
+                channels.append(ch)
+                columns.append(xyz[:, k] * factor)
+    if not channels:
+        return None
+    notes.append(f"model_angles: {len(channels)} joint-angle components from the file's model outputs "
+                 f"(POINT:ANGLES, {unit} → rad, the model's sign conventions)")
+    return Stream("model_angles", np.column_stack(columns), channels, rate, "rad", "joint", 0.0)
 
 
 def _rate(c, group: str, header: float, notes: list[str]) -> float:

@@ -36,7 +36,7 @@ _FACTORS: dict[str, tuple[str, float]] = {
 CANONICAL_QUANTITY = {
     "markers": "length", "grf_right": "force", "grf_left": "force", "cop_right": "length",
     "cop_left": "length", "grf_moment_right": "moment", "grf_moment_left": "moment",
-    "joint_angles": "angle", "joint_moments": "moment", "pelvis_position": "length",
+    "joint_angles": "angle", "model_angles": "angle", "joint_moments": "moment", "pelvis_position": "length",
     "pelvis_orientation": "angle", "emg": "voltage",
 }
 
