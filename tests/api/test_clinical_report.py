@@ -148,10 +148,10 @@ def test_a_simulated_run_report_is_under_2_mb_and_has_no_plane_it_lacks(client, 
     assert wait_job(client, h, cap["analysis_job_id"], timeout=240)["status"] == "succeeded"
     r = client.post("/api/v1/jobs", json={"kind": "simulate", "params": {
         "subject": "H1", "trial": cap["id"], "prosthesis": "helix-3d", "speed_mps": 1.0, "controller": "ann",
-        "duration_s": 8.0, "seed": 1}}, headers=h)
+        "duration_s": 10.0, "rig": "ideal", "seed": 1}}, headers=h)
     assert r.status_code == 201, r.text
     job = wait_job(client, h, r.json()["id"], timeout=600)
-    assert job["status"] == "succeeded", job
+    assert job["status"] == "succeeded", job.get("error")
     _log_in(client)
     report = client.get(f"/trials/{job['result']['trial_id']}/report.html")
     assert report.status_code == 200

@@ -75,9 +75,10 @@ def test_the_trial_page_draws_the_stored_cycle_curves_and_does_not_compute_them(
     assert not [c for c in computed if c[0] in stored and c[1] in stored[c[0]]], computed
     grf = _figure(page.text, "gait-grf")
     for side in ("left", "right"):
-        trace = next(d for d in grf["data"] if d["name"].startswith(f"{side} side") and not d["name"].endswith("SD"))
+        trace = next(d for d in grf["data"] if d["name"].startswith(f"{side} side") and not d["name"].endswith("SD")
+                     and d.get("xaxis") == "x3")  # the vertical component's panel
         want = [None if v is None else v / mass for v in stored["grf_vertical"][side]["mean"]]
-        assert trace["y"] == pytest.approx(want), side
+        assert trace["y"] == pytest.approx(want, rel=1e-4), side  # figures carry 5 significant digits
 
 
 def test_the_subject_pages_read_their_trials_in_a_fixed_number_of_queries(client, users):
