@@ -59,12 +59,13 @@ def trial_cycles(db: Session, trial: Trial) -> dict[str, dict[str, dict]]:
     """``{quantity: {side: band document}}``: the analysis' cycles.json, completed from the trial's
     streams for the quantities it lacks (joint angles from markers, simulated trials that were not
     analysed), cut at the analysis' events or at the contacts the trial carries."""
-    key = (trial.id, trial.analysis_job_id, trial.analysis is not None)
+    store = get_store()
+    # the store's root too: one process may serve (or test) more than one lab, each with its trial 1
+    key = (trial.id, trial.analysis_job_id, trial.analysis is not None, getattr(store, "root", None))
     with _cache_lock:
         hit = _cycle_cache.get(trial.id)
     if hit is not None and hit[0] == key:
         return hit[1]
-    store = get_store()
     out: dict[str, dict[str, dict]] = {}
     path = cycles_key(trial.store_prefix)  # where the analysis wrote them
     if trial.analysis is not None and store.exists(path):

@@ -73,12 +73,22 @@ def _rgba(hex_colour: str, alpha: float) -> str:
     return f"rgba({r},{g},{b},{alpha})"
 
 
+# plotly_white's look in the few settings these figures use: the full template (every trace type's
+# defaults, colour scales) is most of a figure's JSON and of the time plotly.js takes to draw it
+_AXIS = dict(gridcolor="#EBF0F8", linecolor="#EBF0F8", zerolinecolor="#EBF0F8", zerolinewidth=2, ticks="",
+             automargin=True, title=dict(standoff=15))
+TEMPLATE = go.layout.Template(layout=dict(paper_bgcolor="white", plot_bgcolor="white", colorway=PALETTE,
+                                          xaxis=_AXIS, yaxis=_AXIS, hoverlabel=dict(align="left"),
+                                          annotationdefaults=dict(arrowcolor="#2a3f5f", arrowhead=0, arrowwidth=1),
+                                          shapedefaults=dict(line=dict(color="#2a3f5f"))))
+
+
 def _layout(fig: go.Figure, height: int = 380, legend_px: int = 58, **kw) -> go.Figure:
     margin = kw.pop("margin", dict(l=70, r=20, t=40, b=60))
     # the legend sits a fixed distance (legend_px) below the plot area, whatever the figure's height
     plot_h = max(120, height - margin.get("t", 40) - margin.get("b", 60))
     legend = kw.pop("legend", dict(orientation="h", yanchor="top", y=-min(0.6, legend_px / plot_h), x=0))
-    layout = dict(template="plotly_white", font=FONT, height=height, margin=margin, legend=legend,
+    layout = dict(template=TEMPLATE, font=FONT, height=height, margin=margin, legend=legend,
                   hovermode="x unified")
     layout.update(kw)
     fig.update_layout(**layout)
@@ -94,12 +104,14 @@ def _band_traces(band: Band, name: str, color_line: str, fill: str, group: str, 
     x = band.percent
     out = []
     if show_sd:
-        upper = [None if m is None or s is None else m + s for m, s in zip(band.mean, band.sd)]
-        lower = [None if m is None or s is None else m - s for m, s in zip(band.mean, band.sd)]
-        out.append(go.Scatter(x=x, y=upper, mode="lines", line=dict(width=0), hoverinfo="skip", showlegend=False,
-                              legendgroup=group, name=f"{name} + SD"))
-        out.append(go.Scatter(x=x, y=lower, mode="lines", line=dict(width=0), fill="tonexty", fillcolor=fill,
-                              hoverinfo="skip", showlegend=False, legendgroup=group, name=f"{name} − SD"))
+        # mean ± SD as one closed outline (upper edge out, lower edge back), where both are known
+        ok = [i for i, (m, s) in enumerate(zip(band.mean, band.sd)) if m is not None and s is not None]
+        if ok:
+            upper = [band.mean[i] + band.sd[i] for i in ok]
+            lower = [band.mean[i] - band.sd[i] for i in reversed(ok)]
+            out.append(go.Scatter(x=[x[i] for i in ok] + [x[i] for i in reversed(ok)], y=upper + lower, mode="lines",
+                                  line=dict(width=0), fill="toself", fillcolor=fill, hoverinfo="skip",
+                                  showlegend=False, legendgroup=group, name=f"{name} ± SD"))
     out.append(go.Scatter(x=x, y=_none(band.mean), mode="lines", name=name, legendgroup=group,
                           showlegend=show_legend, line=dict(color=color_line, width=2.4, dash=dash),
                           hovertemplate=f"{name}: %{{y:.2f}} {band.units}<extra></extra>"))

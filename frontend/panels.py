@@ -83,9 +83,12 @@ def _sides(db: Session, trial, key: str, pside: str | None, quantity: str | None
         b = data.per_kg(data._band(doc), quantity or key, trial.subject.mass_kg if trial.subject else None)
         units = b.units
         sources.add(doc.get("source") or "")
-        curves.append(Curve(f"{side_name(side, pside)}, {b.n} cycle{'s' if b.n != 1 else ''}", b,
-                            _side_colour(side, pside)))
+        curves.append(Curve(side_name(side, pside), b, _side_colour(side, pside)))
     return curves, units, sources
+
+
+def _cycle_counts(curves: list[Curve]) -> str:
+    return "; ".join(f"{c.name} {c.band.n}" for c in curves)
 
 
 def toe_off_lines(trial, pside: str | None) -> list:
@@ -144,7 +147,9 @@ def kinematics_figures(db: Session, trial, pside: str | None, reference, toe_off
             figs.append(Figure(fig_id, title, None, f"Not in this file: the trial carries no {plane}-plane angles "
                                                     "(no model outputs, joint angles or pelvis pose in that plane)."))
             continue
-        caption = "Mean ± SD over gait cycles; 0 % and 100 %: heel strike." + _source_caption(sources)
+        counted = next(p.curves for p in panels if p.curves)
+        caption = (f"Mean ± SD over gait cycles (cycles: {_cycle_counts(counted)}); 0 % and 100 %: heel strike."
+                   + _source_caption(sources))
         caption += _toe_off_caption(toe_off)
         caption += _ref_caption({k.split(" (")[0]: v for k, v in refs.items()}, reference)
         if missing:
@@ -167,10 +172,12 @@ def grf_figure(db: Session, trial, pside: str | None, reference, toe_off) -> Fig
                             note="" if curves else NOT_IN_FILE))
     if not any(p.curves for p in panels):
         return None
+    counted = next(p.curves for p in panels if p.curves)
     return cycle_panels("gait-grf", "Ground reaction force per gait cycle: anterior-posterior, medio-lateral and "
                                     "vertical (paper Fig. 9)", panels, cols=3, height_per_row=320,
                         caption="Force of the ground on each foot in the lab frame (x forward, y left, z up), mean ± SD "
-                                "over the gait cycles whose stance a force plate measured, per kg of body mass; "
+                                f"over the gait cycles whose stance a force plate measured (cycles: "
+                                f"{_cycle_counts(counted)}), per kg of body mass; "
                                 "0 % and 100 %: heel strike." + _toe_off_caption(toe_off)
                                 + _ref_caption({"grf_vertical": refs.get("grf_vertical"),
                                                 "grf_anteroposterior": refs.get("grf_anteroposterior"),

@@ -112,7 +112,8 @@ def test_a_real_plug_in_gait_capture_gets_the_clinical_gait_report(client, users
         grf = figs["gait-grf"]
         for axis in ("x", "x2", "x3"):
             for side in ("left", "right"):
-                assert _trace(grf, f"{side} side, 1 cycle", axis)
+                assert _trace(grf, f"{side} side", axis)
+        assert "(cycles: left side 1; right side 1)" in _caption(html, "gait-grf")
         vertical = max(v for v in _trace(grf, "left side", "x3")["y"] if v is not None)
         assert 9.0 < vertical < 12.0, vertical  # N/kg: about body weight at the loading peak
         assert 0.5 < max(v for v in _trace(grf, "left side", "x")["y"] if v is not None) < 4.0  # propulsion

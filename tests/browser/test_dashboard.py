@@ -167,11 +167,11 @@ def test_upload_a_capture_and_see_its_analysis(clinician, lab, state, tmp_path):
     names = page.evaluate("document.getElementById('gait-grf').data.map(t => t.name)")
     assert {"left side (prosthetic)", "right side (intact)"} <= set(names)
     # the published reference of the trial's speed class is named in the legend (it has no GRF band)
-    kin_names = page.evaluate("document.getElementById('gait-kinematics').data.map(t => t.name)")
+    kin_names = page.evaluate("document.getElementById('gait-angles-sagittal').data.map(t => t.name)")
     assert any(n.startswith("reference: Schwartz et al. 2008") for n in kin_names), kin_names
     si = page.evaluate("document.getElementById('si').data.map(t => [t.name, t.x])")
     assert si and "Hip flexion angle" in si[0][1]
-    kin = page.evaluate("document.getElementById('gait-kinematics').data.map(t => t.name)")
+    kin = page.evaluate("document.getElementById('gait-angles-sagittal').data.map(t => t.name)")
     assert "left side (prosthetic)" in kin
     assert "Gait cycle (%)" in page.evaluate("document.getElementById('gait-grf').layout.xaxis.title.text")
     screenshot(page, "trial_capture")
@@ -228,7 +228,7 @@ def test_a_clinician_goes_from_home_to_h1_at_1mps_its_replays_and_the_comparison
     page.goto(lab.url + "/")
     page.get_by_role("link", name="H1 capture at 1.0 m/s").click()
     expect(page.get_by_role("heading", level=1)).to_have_text(re.compile(r"Trial \d+: H1, capture, 1\.00 m/s"))
-    names = page.evaluate("document.getElementById('gait-kinematics').data.map(t => t.name)")
+    names = page.evaluate("document.getElementById('gait-angles-sagittal').data.map(t => t.name)")
     ref = next(n for n in names if n.startswith("reference: Schwartz et al. 2008"))
     # the reference band sits behind the trial's curves: its traces come first
     assert names.index(ref) < names.index("left side")
