@@ -3,8 +3,9 @@ BTKData) and a simulated run, each downloaded from a throw-away lab and opened o
 
     .venv/bin/python bench/bench_report.py [--repeats 3] [--keep DIR]
 
-Time to read: from navigation start to the moment every figure's plot has drawn (each `.plot` holds a
-`.main-svg`), the median over repeats of a fresh page. Prints `@@bench {json}` lines.
+Times from navigation start, the median over repeats of a fresh page: the load event, the first plot drawn
+(the top of the report readable) and every figure's plot drawn (each `.plot` holds a `.main-svg`). On a
+shared machine, compare files with bench/report_open_time.py (interleaved) and give the load average. Prints `@@bench {json}` lines.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ def _login(url: str) -> httpx.Client:
 def _open_time(path: Path, repeats: int) -> dict:
     from playwright.sync_api import sync_playwright
 
-    times, loads = [], []
+    times, loads, firsts = [], [], []
     prof = Path(tempfile.mkdtemp(prefix="chromium-"))
     with sync_playwright() as p:
         browser = p.chromium.launch(executable_path="/usr/bin/chromium", args=[
@@ -50,7 +51,9 @@ def _open_time(path: Path, repeats: int) -> dict:
         for _ in range(repeats):
             ctx = browser.new_context(viewport={"width": 1400, "height": 900}, offline=True)
             page = ctx.new_page()
-            page.goto(path.as_uri(), wait_until="load", timeout=120_000)
+            page.goto(path.as_uri(), wait_until="commit", timeout=120_000)
+            page.wait_for_function("() => document.querySelector('.plot .main-svg')", timeout=120_000, polling=20)
+            firsts.append(page.evaluate("performance.now()") / 1000.0)
             page.wait_for_function("""() => { const p = [...document.querySelectorAll('.plot')];
                 return p.length > 0 && p.every(e => e.querySelector('.main-svg')); }""", timeout=120_000, polling=20)
             drawn = page.evaluate("performance.now()")
@@ -61,7 +64,8 @@ def _open_time(path: Path, repeats: int) -> dict:
             ctx.close()
         browser.close()
     shutil.rmtree(prof, ignore_errors=True)
-    return {"plots": n, "load_s": statistics.median(loads), "all_plots_drawn_s": statistics.median(times),
+    return {"plots": n, "load_s": statistics.median(loads), "first_plot_drawn_s": statistics.median(firsts),
+            "all_plots_drawn_s": statistics.median(times),
             "all_plots_drawn_s_each": [round(t, 3) for t in times]}
 
 
@@ -107,6 +111,7 @@ def main() -> int:
             print("@@bench " + json.dumps({"bench": "report", "trial": name, **out[name]}), flush=True)
         for name, v in out.items():
             print(f"{name}: {v['mb']:.2f} MB, {v['plots']} plots, load {v['load_s']:.2f} s, "
+                  f"first plot {v['first_plot_drawn_s']:.2f} s, "
                   f"all plots drawn {v['all_plots_drawn_s']:.2f} s (median of {args.repeats}), "
                   f"generated in {v['generate_s']:.1f} s")
     return 0

@@ -25,14 +25,17 @@ def main() -> int:
     args = ap.parse_args()
     times: dict[Path, list[float]] = {f: [] for f in args.files}
     loads: dict[Path, list[float]] = {f: [] for f in args.files}
+    firsts: dict[Path, list[float]] = {f: [] for f in args.files}
     for _ in range(args.repeats):
         for f in args.files:
             r = _open_time(f, 1)
             times[f].append(r["all_plots_drawn_s"])
             loads[f].append(r["load_s"])
+            firsts[f].append(r["first_plot_drawn_s"])
     print(f"load average {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     for f in args.files:
-        print(f"{f}: {f.stat().st_size / 1e6:.2f} MB, load {statistics.median(loads[f]):.2f} s, all plots drawn "
+        print(f"{f}: {f.stat().st_size / 1e6:.2f} MB, load {statistics.median(loads[f]):.2f} s, first plot "
+              f"{statistics.median(firsts[f]):.2f} s, all plots drawn "
               f"{statistics.median(times[f]):.2f} s (median of {args.repeats}; each {[round(t, 2) for t in times[f]]})")
     return 0
 

@@ -79,7 +79,7 @@ def trial_cycles(db: Session, trial: Trial) -> dict[str, dict[str, dict]]:
 
 
 SIMULATED_CYCLE_STREAMS = ("grf_left", "grf_right", "joint_angles", "joint_moments", "pelvis_orientation")
-PLANE_KEY = "{}@plane"  # cycles key of a plane angle (gse.gait._planes), beside the analysis' own quantities
+PLANE_KEY = "{}@plane"  # cycles key of a plane angle (gse.gait.plane_band), beside the analysis' own quantities
 SKIP_STREAMS = ("emg", "ann_terms", "robot_joint_torques", "robot_joint_reference", "robot_joint_positions",
                 "pelvis_position_reference", "pelvis_orientation_reference")
 
@@ -119,7 +119,7 @@ def _complete_report_cycles(rec, out: dict[str, dict[str, dict]]) -> None:
     three planes (under ``PLANE_KEY``, each band naming the stream it came from) and the GRF's
     anterior-posterior and medio-lateral components, cut at the same events."""
     from gse.errors import GSEError
-    from gse.gait._planes import PLANE_QUANTITIES, grf_component_bands, plane_band
+    from gse.gait import PLANE_QUANTITIES, grf_component_bands, plane_band
 
     for q in PLANE_QUANTITIES:
         key = PLANE_KEY.format(q)

@@ -94,7 +94,7 @@ def _cycle_counts(curves: list[Curve]) -> str:
 def toe_off_lines(trial, pside: str | None) -> list:
     """Each side's mean toe off (% of its cycle) from the trial's events, as lines for the cycle plots."""
     from frontend.figures import ToeOff
-    from gse.gait._planes import mean_toe_off_percent
+    from gse.gait import mean_toe_off_percent
     from gse.recording import GaitEvent
 
     events = (trial.analysis or {}).get("events") or (trial.meta or {}).get("events") or []
@@ -111,7 +111,7 @@ def _toe_off_caption(lines) -> str:
 
 
 def _source_caption(sources: set) -> str:
-    from gse.gait._planes import SOURCE_LABELS
+    from gse.gait import PLANE_SOURCES as SOURCE_LABELS
 
     named = [SOURCE_LABELS[s] for s in ("model_angles", "joint_angles", "pelvis_orientation", "markers") if s in sources]
     return f" Angles from {', '.join(named)}." if named else ""
@@ -121,7 +121,7 @@ def kinematics_figures(db: Session, trial, pside: str | None, reference, toe_off
     """One figure per plane (sagittal, frontal, transverse): pelvis, hip, knee and ankle, left and right,
     each against the reference's band where it carries that quantity; "not in this file" where the
     recording does not carry the plane; a heading with the reason when it carries none of the plane."""
-    from gse.gait._planes import PLANE_ANGLES, PLANES, SEGMENTS
+    from gse.gait import PLANE_ANGLES, PLANES, SEGMENTS
 
     figs = []
     for plane in PLANES:
@@ -161,7 +161,7 @@ def kinematics_figures(db: Session, trial, pside: str | None, reference, toe_off
 
 def grf_figure(db: Session, trial, pside: str | None, reference, toe_off) -> Figure | None:
     """The GRF's three components per gait cycle, per kg, over the strides the force plates measured."""
-    from gse.gait._planes import GRF_COMPONENTS
+    from gse.gait import GRF_COMPONENTS
 
     panels, refs = [], {}
     for q, _channel, label in GRF_COMPONENTS:

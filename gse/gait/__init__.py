@@ -16,11 +16,15 @@ from gse.gait._kinematics import marker_joint_angles
 from gse.gait._reference import (Reference, ReferenceBand, compare_with_reference, curve_residuals, default_reference, dimensionless_speed,
                                  leg_length_from_height, pool_bands, reference_summary, reference_symmetry, published_reference, published_references, speed_class,
                                  spatiotemporal_ranges)
+from gse.gait._planes import (GRF_COMPONENTS, PLANE_ANGLES, PLANE_QUANTITIES, PLANE_SOURCES, PLANES, SEGMENTS,
+                              grf_component_bands, mean_toe_off_percent, plane_band, plane_signal)
 from gse.gait._plausibility import implied_body_mass, plausibility_flags
 from gse.gait._smoothing import smooth
 from gse.gait._symmetry import DEFAULT_SUMMARY, SymmetryResult, si_undefined_reason, symmetry_index
 
 __all__ = [
+    "GRF_COMPONENTS", "PLANE_ANGLES", "PLANE_QUANTITIES", "PLANE_SOURCES", "PLANES", "SEGMENTS", "grf_component_bands", "mean_toe_off_percent",
+    "plane_band", "plane_signal",
     "CycleBand", "DEFAULT_SUMMARY", "GaitAnalysis", "GaitCycle", "HIP_SI_LIMIT_PERCENT", "KNEE_SI_LIMIT_PERCENT",
     "MEAN_SI_DEFINITION", "PERCENT", "QUANTITIES", "Reference", "ReferenceBand", "SymmetryResult",
     "compare_with_reference", "reference_summary", "reference_symmetry", "implied_body_mass", "plausibility_flags", "curve_residuals", "default_reference", "dimensionless_speed", "pool_bands", "published_reference",

@@ -43,7 +43,7 @@ PLANE_ANGLES: dict[str, dict[str, tuple[str, str, str]]] = {
 }
 PLANE_QUANTITIES = tuple(q for seg in SEGMENTS for q, _c, _l in PLANE_ANGLES[seg].values())
 
-SOURCE_LABELS = {"model_angles": "the file's own model outputs (e.g. Plug-in Gait)",
+PLANE_SOURCES = {"model_angles": "the file's own model outputs (e.g. Plug-in Gait)",
                  "joint_angles": "the file's joint angles (inverse kinematics or the simulation)",
                  "pelvis_orientation": "the pelvis pose from the pelvic markers",
                  "markers": "the analysis' sagittal angles (from the markers where the file has no joint angles)"}

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from gse.gait import analyze, default_reference, published_reference, spatiotemporal_ranges
-from gse.gait._planes import PLANE_QUANTITIES, grf_component_bands, mean_toe_off_percent, plane_band, plane_signal
+from gse.gait import PLANE_QUANTITIES, grf_component_bands, mean_toe_off_percent, plane_band, plane_signal
 from gse.io import read
 
 DATA = Path(__file__).resolve().parents[4] / "shared" / "data"
