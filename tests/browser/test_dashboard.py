@@ -363,6 +363,9 @@ def test_the_trial_report_is_one_self_contained_file(browser, clinician, lab, st
     offline = ctx.new_page()
     offline.goto(path.as_uri())
     expect(offline.locator(".js-plotly-plot").first).to_be_visible(timeout=30_000)
+    # the report draws its figures one after another, then starts the 3D snapshot
+    offline.wait_for_function("() => [...document.querySelectorAll('.plot')].every(e => e.querySelector('.main-svg'))",
+                              timeout=60_000)
     assert offline.locator(".js-plotly-plot").count() >= 4
     offline.frame_locator("iframe.snapshot").locator("canvas").first.wait_for(state="visible", timeout=60_000)
     assert csp_violations(offline) == []  # plotly and the 3D snapshot run under the report's own CSP
