@@ -25,6 +25,7 @@ from backend.routes import IdPath, ReleasingRoute
 from backend.services.viewer import active_user
 from frontend.safety import add_nonce_to_scripts, request_nonce, viewer_policy
 from frontend.viewer.pool import SECRET_HEADER, VIEW_SECRET, TooManyViewers, TrialNotFound, ViewerPool
+from frontend.viewer.scene import with_notice_hidden
 
 log = logging.getLogger("gse.viewer")
 
@@ -83,7 +84,8 @@ def build_router() -> APIRouter:
         out["cache-control"] = "no-store"
         if html:
             nonce = request_nonce(request)
-            body = add_nonce_to_scripts(body.decode("utf-8"), nonce).encode("utf-8")
+            page = with_notice_hidden(body.decode("utf-8"), live=True)
+            body = add_nonce_to_scripts(page, nonce).encode("utf-8")
             out = {k: v for k, v in out.items() if k.lower() != "content-encoding"}
             if "gzip" in request.headers.get("accept-encoding", ""):
                 body = gzip.compress(body, compresslevel=5)
