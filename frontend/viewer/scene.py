@@ -36,8 +36,10 @@ BELT = (70, 72, 78)
 
 SPEEDS = ("0.25×", "0.5×", "1×", "2×")
 PATH_FACTORS = (1, 2, 5, 10, 20)
-PATH_AUTO_M = 0.3  # the automatic path scale magnifies a path to at most this size (display only)
-FRAME_S = 1 / 30  # the playback scheduler's tick: at most 30 updates a second per viewer
+PATH_AUTO_M = 0.4  # the automatic path scale magnifies a path to at most this size (display only)
+PATH_LIFT_M = 0.45  # a capture's magnified path is drawn this far above the pelvis, clear of the figure
+FRAME_S = 1 / 25  # the playback scheduler's tick: at most 25 scene updates a second per viewer
+PANEL_S = 0.1  # while playing, the panel (slider, time, values) is refreshed at most this often
 
 # Kept off the scene and out of report snapshots: viser's notice that WebGL runs in software
 # (SwiftShader on machines without a GPU). It says nothing about the trial and covers the scene.
@@ -98,16 +100,20 @@ def path_scale_label(f: int) -> str:
     return "1× (true size)" if f == 1 else f"{f}×"
 
 
-def camera_framing(motion: Motion) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
+def camera_framing(motion: Motion, path_factor: int = 1) -> tuple[tuple[float, float, float], tuple[float, float, float]]:
     """(position, look_at) that frame what is drawn: looking at the middle of its robust bounds from
-    in front and to the right, far enough for the whole of it to fit a 75° view."""
+    the right side and a little ahead and above (walking goes across the picture), from far enough
+    for the whole walk and the figure's height to fit viser's 75° view."""
     lo, hi = motion.extent()
     lo, hi = np.minimum(lo, hi), np.maximum(lo, hi)
     lo[2] = min(lo[2], 0.0)  # the floor is part of the picture
+    if path_factor != 1 and motion.figure is not None and "pelvis" in motion.paths:  # the lifted path too
+        p = motion.paths["pelvis"]
+        hi[2] = max(hi[2], float(np.nanmean(p[:, 2]) + PATH_LIFT_M + np.ptp(p[:, 2]) * path_factor / 2))
     look = (lo + hi) / 2
-    radius = max(0.6, float(np.linalg.norm(hi - lo)) / 2)
-    distance = radius / np.tan(np.deg2rad(75.0) / 2) * 1.15
-    direction = np.array([0.55, -0.8, 0.25])
+    size = hi - lo
+    distance = max(1.0, 0.6 * float(max(size[0], size[1])), 1.1 * float(size[2])) + 0.6
+    direction = np.array([0.3, -1.0, 0.25])
     direction /= np.linalg.norm(direction)
     pos = look + direction * distance
     return tuple(float(x) for x in pos), tuple(float(x) for x in look)
@@ -122,6 +128,8 @@ class SceneParts:
         self.path_factor = int(path_factor)
         allp = np.concatenate(list(m.paths.values())) if m.paths else np.zeros((1, 3))
         self._path_centre = np.nanmean(allp, axis=0)
+        # a capture's pelvis is covered by the figure's pelvis: magnified, its path is drawn above it
+        self._lift = np.array([0.0, 0.0, PATH_LIFT_M]) if m.figure is not None else np.zeros(3)
         colours = {"reference": REFERENCE, "tracked": TRACKED, "pelvis": PELVIS_PATH}
         self._lines, self._cursors = {}, {}
         for name, path in m.paths.items():
@@ -171,7 +179,8 @@ class SceneParts:
                                                   shaft_radius=0.008, head_radius=0.02, head_length=0.05)
 
     def _scaled(self, path: np.ndarray) -> np.ndarray:
-        return self._path_centre + (path - self._path_centre) * self.path_factor
+        lift = self._lift if self.path_factor != 1 else 0.0
+        return self._path_centre + lift + (path - self._path_centre) * self.path_factor
 
     def set_path_factor(self, factor: int, k: int) -> None:
         self.path_factor = int(factor)
@@ -235,7 +244,9 @@ def legend_markdown(motion: Motion, path_factor: int) -> str:
         lines.append("- purple line: pelvic path")
     if m.paths:
         lines.append("- dots on the paths: the pelvis now; *Pelvic path scale* magnifies the paths only"
-                     + (f" (shown {path_factor}× to make its shape visible)" if path_factor != 1 else ""))
+                     + (f" (shown {path_factor}× to make its shape visible" if path_factor != 1 else "")
+                     + (f", {PATH_LIFT_M * 100:.0f} cm above the pelvis)" if path_factor != 1 and m.figure is not None
+                        else ")" if path_factor != 1 else ""))
     if m.robot is not None:
         lines.append("- grey: robot (PTSR) on its column")
     if m.leg is not None:
@@ -303,13 +314,11 @@ class ClientView:
         self.clock = PlaybackClock(end_s=float(m.time_s[-1]))
         self.k = -1
         self.closed = False
+        self._panel_at = -1.0  # when the panel was last refreshed (monotonic s)
         with client.atomic():
             self.parts = SceneParts(client.scene, m, owner.path_factor)
             self._build_gui()
             self.show_time(0.0)
-        pos, look = owner.framing
-        client.camera.look_at = look
-        client.camera.position = pos
 
     def _build_gui(self) -> None:
         m, gui = self.owner.motion, self.client.gui
@@ -375,26 +384,32 @@ class ClientView:
             rows.append(f"| {r.label} | {v:.{r.digits}f} {r.unit} |" if np.isfinite(v) else f"| {r.label} | – |")
         return "\n".join(rows)
 
-    def show_time(self, t: float, move_slider: bool = True) -> None:
-        """Show the frame nearest time t (nothing is sent when it is the frame already shown)."""
+    def show_time(self, t: float, move_slider: bool = True, panel: bool = True) -> None:
+        """Show the frame nearest time t (nothing is sent when it is the frame already shown); the
+        panel's slider and values follow unless ``panel`` is False (a playing tick between panel
+        refreshes: re-rendering the panel costs the browser more than moving the scene)."""
         m = self.owner.motion
         with self.lock:
             if self.closed:
                 return
             k = nearest_frame(m.time_s, t)
-            if move_slider:
-                self.slider.value = round(float(m.time_s[k]), 3)
-            if k == self.k:
+            if panel:
+                self._panel_at = time.monotonic()
+                if move_slider:
+                    self.slider.value = round(float(m.time_s[k]), 3)
+            if k == self.k and not panel:
                 return
-            self.k = k
             with self.client.atomic():
-                self.parts.show(k)
-                self.values.content = self._values_markdown(k)
+                if k != self.k:
+                    self.parts.show(k)
+                if panel:
+                    self.values.content = self._values_markdown(k)
+            self.k = k
 
     def tick(self) -> None:
         with self.lock:
             if self.clock.playing and not self.closed:
-                self.show_time(self.clock.time())
+                self.show_time(self.clock.time(), panel=time.monotonic() - self._panel_at >= PANEL_S)
 
 
 def nearest_frame(time_s: np.ndarray, t: float) -> int:
@@ -414,7 +429,7 @@ class TrialScene:
         self.motion = motion
         self.title = title
         self.path_factor = auto_path_factor(motion)
-        self.framing = camera_framing(motion)
+        self.framing = camera_framing(motion, self.path_factor)
         self.views: dict[int, ClientView] = {}
         self._lock = threading.Lock()
         self._stop = threading.Event()

@@ -100,7 +100,7 @@ def test_a_treadmill_walk_gets_a_belt_and_a_visible_pelvic_path():
     # a treadmill pelvis moves a few centimetres: magnified to be seen; overground it spans metres
     f = auto_path_factor(treadmill)
     size = np.ptp(treadmill.paths["pelvis"], axis=0).max()
-    assert f >= 2 and 0.1 < size * f <= 0.3
+    assert f >= 2 and 0.1 < size * f <= 0.4
     assert auto_path_factor(overground) == 1
     pos, look = camera_framing(overground)
     lo, hi = overground.extent()
