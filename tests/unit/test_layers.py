@@ -19,7 +19,8 @@ ROOT = Path(__file__).resolve().parents[2]
 
 HTTP = ("fastapi", "starlette", "backend.errors", "backend.routers", "backend.app", "frontend")
 DATABASE = ("sqlalchemy", "backend.db.models", "backend.db.session")
-DATABASE_HOMES = ("backend/services/", "backend/db/", "migrations/")
+# the embedded broker's transport speaks SQL to the broker's own file, not to the lab's database
+DATABASE_HOMES = ("backend/services/", "backend/db/", "migrations/", "workers/sqlite_broker.py")
 DATABASE_DEBT: set[str] = set()
 # catching the database's errors (the API edge maps "busy" to 503) and closing a forked worker's
 # connections are not talking to it
