@@ -53,6 +53,7 @@ class PageWarmer(threading.Thread):
         from backend.services.dashboard import data_version
 
         while not self._stop_event.is_set():
+            version = None
             try:
                 with session_scope() as db:
                     version = data_version(db)
@@ -60,10 +61,11 @@ class PageWarmer(threading.Thread):
                         t0 = time.monotonic()
                         n = warm_once(db)
                         log.info("built the figures of %d dashboard views in %.1f s", n, time.monotonic() - t0)
-                        self.last_version = version
                         self.rounds += 1
-            except Exception:  # a page that cannot be built now is built by its visit
+            except Exception:  # a page that cannot be built now is built by its visit, not tried again here
                 log.exception("warming the dashboard's pages failed")
+            if version is not None:
+                self.last_version = version  # until the data changes again
             self._stop_event.wait(self.interval_s)
 
     def stop(self) -> None:
