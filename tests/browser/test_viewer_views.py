@@ -152,7 +152,7 @@ def test_two_browsers_on_one_trial_have_their_own_timelines(browser, lab_server,
         expect(b.get_by_role("button", name="Pause")).to_be_visible(timeout=30_000)
         t1 = _shown_time(b)
         time.sleep(1.0)
-        assert 0 < _shown_time(b) - t1 < 3.0 or _shown_time(b) > t1
+        assert _shown_time(b) > t1
         assert csp_violations(a_page) == [] and csp_violations(b_page) == []
     finally:
         a_ctx.close()
