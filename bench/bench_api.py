@@ -4,6 +4,11 @@ sampled under the same load (target: dashboard p95 / health p95 ≤ 5, later ≤
 same reads with no job running first (INTERFACE.md: p95 under load / p95 idle ≤ 3, later ≤ 1.5).
 
     python bench/bench_api.py [--clients 50] [--duration 30] [--database postgres] [--worker-nice 10]
+                              [--study] [--pages] [--worker-concurrency 1]
+
+``--study``: the jobs during the load are H1's 18-run studies (one after another) instead of single
+simulations; ``--pages``: the clients also read the dashboard's pages (trial, comparison, jobs,
+subject), not only the API.
 
 Exits 1 if any request failed (the short version in the test command relies on that).
 """
@@ -31,7 +36,7 @@ def pct(xs: list[float], q: float) -> float:
     return xs[min(len(xs) - 1, int(round(q * (len(xs) - 1))))] if xs else float("nan")
 
 
-def prepare(lab: BenchLab) -> list[str]:
+def prepare(lab: BenchLab, pages: bool = False) -> list[str]:
     """A capture of H1 with its analysis, so every dashboard read has something to return."""
     from gse.io import write_c3d
     from gse.synth import demo_subject, synth_walk
@@ -42,9 +47,12 @@ def prepare(lab: BenchLab) -> list[str]:
     trial = lab.client.upload_trial(sid, [cap], speed_mps=1.0)
     lab.client.job(trial["analysis_job_id"]).wait(timeout=300)
     t = trial["id"]
-    return ["/api/v1/trials?limit=50", "/api/v1/subjects", "/api/v1/prostheses", "/api/v1/jobs?limit=20",
-            f"/api/v1/trials/{t}", f"/api/v1/trials/{t}/analysis",
-            f"/api/v1/trials/{t}/cycles?stream=grf_vertical&side=left", f"/api/v1/subjects/{sid}"]
+    paths = ["/api/v1/trials?limit=50", "/api/v1/subjects", "/api/v1/prostheses", "/api/v1/jobs?limit=20",
+             f"/api/v1/trials/{t}", f"/api/v1/trials/{t}/analysis",
+             f"/api/v1/trials/{t}/cycles?stream=grf_vertical&side=left", f"/api/v1/subjects/{sid}"]
+    if pages:
+        paths += [f"/trials/{t}", "/compare", "/jobs", f"/subjects/{sid}"]
+    return paths
 
 
 async def load(url: str, token: str, paths: list[str], clients: int, duration_s: float):
@@ -91,16 +99,17 @@ async def load(url: str, token: str, paths: list[str], clients: int, duration_s:
 class JobStream(threading.Thread):
     """Keeps one simulation job running for as long as the load lasts."""
 
-    def __init__(self, lab: BenchLab):
+    def __init__(self, lab: BenchLab, study: bool = False):
         super().__init__(daemon=True)
-        self.lab, self.stopped, self.done = lab, threading.Event(), 0
+        self.lab, self.stopped, self.done, self.study = lab, threading.Event(), 0, study
 
     def run(self) -> None:
         import httpx as _httpx
 
         while not self.stopped.is_set():
             try:
-                job = self.lab.client.submit("simulate", subject="H1", duration_s=10, seed=self.done)
+                job = (self.lab.client.submit("study", subject="H1", duration_s=10, seed=self.done) if self.study else
+                       self.lab.client.submit("simulate", subject="H1", duration_s=10, seed=self.done))
                 job.wait(timeout=600, poll_s=0.5)
             except _httpx.HTTPError:  # the lab is shutting down
                 return
@@ -115,7 +124,11 @@ def main() -> int:
     ap.add_argument("--no-jobs", action="store_true", help="no simulation jobs during the load")
     ap.add_argument("--api-threads", type=int, default=None, help="GSE_API_THREADS of the API (its default: 40)")
     ap.add_argument("--worker-nice", type=int, default=None, help="GSE_WORKER_NICE of the worker (its default: 10)")
+    ap.add_argument("--worker-concurrency", type=int, default=1, help="worker processes")
+    ap.add_argument("--study", action="store_true", help="run 18-run studies during the load, not single simulations")
+    ap.add_argument("--pages", action="store_true", help="the clients also read dashboard pages")
     args = ap.parse_args()
+    what = "studies" if args.study else "simulation jobs"
 
     with BenchLab(database=args.database) as lab:
         if args.api_threads:
@@ -123,8 +136,8 @@ def main() -> int:
         if args.worker_nice is not None:
             lab.env["GSE_WORKER_NICE"] = str(args.worker_nice)
         lab.start_api()
-        lab.start_worker(concurrency=1)
-        paths = prepare(lab)
+        lab.start_worker(concurrency=args.worker_concurrency)
+        paths = prepare(lab, args.pages)
         idle = None
         if not args.no_jobs:
             # the same reads by the same clients with no job running: the baseline of INTERFACE.md's ratio
@@ -133,7 +146,7 @@ def main() -> int:
             idle = pct(idle_lat, .95)
         stream = None
         if not args.no_jobs:
-            stream = JobStream(lab)
+            stream = JobStream(lab, args.study)
             stream.start()
             time.sleep(1.0)
         lat, health, errors, wall = asyncio.run(load(lab.url, lab.token, paths, args.clients, args.duration))
@@ -145,7 +158,7 @@ def main() -> int:
         print(f"dashboard reads: p50 {ms(pct(lat, .5)):.1f} ms, p95 {ms(pct(lat, .95)):.1f} ms, "
               f"p99 {ms(pct(lat, .99)):.1f} ms; /health p95 {ms(pct(health, .95)):.1f} ms "
               f"(median {ms(statistics.median(health)):.1f} ms)"
-              + (f"; {stream.done} simulation jobs finished meanwhile" if stream else ""))
+              + (f"; {stream.done} {what} finished meanwhile" if stream else ""))
         if errors:
             print("errors (first 10):", *errors[:10], sep="\n  ")
         report("api.p95_dashboard_over_health", pct(lat, .95) / pct(health, .95), target=5.0, later=3.0,
@@ -159,9 +172,10 @@ def main() -> int:
             errors = errors + idle_errors
             report("api.p95_under_jobs_over_idle", pct(lat, .95) / idle, target=3.0, later=1.5,
                    detail=f"{args.clients} clients, {args.database}, worker nice {nice}: p95 {ms(pct(lat, .95)):.0f} ms "
-                          f"while simulation jobs ran / {ms(idle):.0f} ms idle")
+                          f"while {what} ran ({args.worker_concurrency} worker process(es))"
+                          f"{', with pages' if args.pages else ''} / {ms(idle):.0f} ms idle")
         report("api.throughput_req_per_s", len(lat) / wall, unit="req/s", better="higher",
-               detail=f"{args.clients} clients while simulation jobs ran")
+               detail=f"{args.clients} clients while {what} ran")
     return 1 if errors else 0
 
 
