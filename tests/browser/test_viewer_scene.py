@@ -179,12 +179,16 @@ def test_each_client_gets_its_own_view_and_a_new_one_starts_paused_at_zero():
             wxyz=(1.0, 0.0, 0.0, 0.0), position=(3.0, 3.0, 1.0), fov=1.3, near=0.01, far=1000.0, image_height=600,
             image_width=800, look_at=(0.0, 0.0, 0.8), up_direction=(0.0, 0.0, 1.0)).as_serializable_dict()))
 
+    from frontend.viewer.pool import SECRET_HEADER, VIEW_SECRET
+
+    # what the lab's proxy adds (the guard refuses any other caller once the pool has installed it)
+    secret = {SECRET_HEADER: VIEW_SECRET}
     try:
-        with connect(url, subprotocols=["viser-v1.1.1"]) as a:
+        with connect(url, subprotocols=["viser-v1.1.1"], additional_headers=secret) as a:
             hello(a)
             assert wait(lambda: len(scene.views) == 1)
             va = next(iter(scene.views.values()))
-            with connect(url, subprotocols=["viser-v1.1.1"]) as b:
+            with connect(url, subprotocols=["viser-v1.1.1"], additional_headers=secret) as b:
                 hello(b)
                 assert wait(lambda: len(scene.views) == 2)
                 vb = [v for v in scene.views.values() if v is not va][0]

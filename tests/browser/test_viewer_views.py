@@ -247,6 +247,10 @@ def test_on_a_phone_the_panel_starts_collapsed_and_opens_on_a_tap(browser, lab_s
         hb = handle.bounding_box()
         assert hb["height"] < 0.15 * frame_box["height"], (hb, frame_box)  # a bar, not a sheet over the scene
         screenshot(page, "viewer_phone_collapsed")
+        # a full-page capture of this long page leaves the scroll where the iframe's contents are not
+        # clickable: bring the view back on screen as the user would before tapping
+        page.evaluate("window.scrollTo(0, 0)")
+        iframe.scroll_into_view_if_needed()
         handle.click()
         expect(f.get_by_text(TIME)).to_be_visible(timeout=15_000)
         screenshot(page, "viewer_phone_open")

@@ -107,8 +107,8 @@ def test_a_study_fans_out_and_tabulates(client, users, h1_capture, worker):
     for url in (f"/studies/{done['id']}", f"/studies/{done['id']}/report.html"):
         html = client.get(url)
         assert html.status_code == 200, url
-        assert "Wilcoxon signed-rank" in html.text and "Holm" in html.text and "(Fig. 10)" in html.text
-        assert "55.0 % (RCM HDP)" in html.text and "(Fig. 8)" in html.text  # the paper's figure beside ours
+        assert "Wilcoxon signed-rank" in html.text and "Holm" in html.text and "(paper Fig. 10)" in html.text
+        assert "55.0 % (RCM HDP)" in html.text and "(paper Fig. 8)" in html.text  # the paper's figure beside ours
 
 
 @pytest.mark.parametrize("params,field", [
