@@ -51,19 +51,24 @@ def prepare(lab: BenchLab, pages: bool = False) -> list[str]:
              f"/api/v1/trials/{t}", f"/api/v1/trials/{t}/analysis",
              f"/api/v1/trials/{t}/cycles?stream=grf_vertical&side=left", f"/api/v1/subjects/{sid}"]
     if pages:
-        paths += [f"/trials/{t}", "/compare", "/jobs", f"/subjects/{sid}"]
+        paths += [f"/trials/{t}", "/prostheses/compare", "/jobs", f"/subjects/{sid}"]
     return paths
 
 
 async def load(url: str, token: str, paths: list[str], clients: int, duration_s: float):
     headers = {"Authorization": f"Bearer {token}"}
     lat: list[float] = []
+    by_path: dict[str, list[float]] = {}
     health: list[float] = []
     errors: list[str] = []
     stop = time.monotonic() + duration_s
     limits = httpx.Limits(max_connections=clients + 5, max_keepalive_connections=clients + 5)
 
     async with httpx.AsyncClient(base_url=url, headers=headers, timeout=30, limits=limits) as http:
+        if any(not p.startswith("/api/") for p in paths):  # pages take a browser session, not a token
+            r = await http.post("/api/v1/auth/login", json={"email": "bench@gse.lab", "password": "bench-password"})
+            r.raise_for_status()
+
         async def user(i: int) -> None:
             k = i
             while time.monotonic() < stop:
@@ -77,6 +82,7 @@ async def load(url: str, token: str, paths: list[str], clients: int, duration_s:
                 except httpx.HTTPError as exc:
                     errors.append(f"{path}: {type(exc).__name__}")
                 lat.append(time.perf_counter() - t0)
+                by_path.setdefault(path, []).append(lat[-1])
 
         async def probe() -> None:
             while time.monotonic() < stop:
@@ -93,7 +99,19 @@ async def load(url: str, token: str, paths: list[str], clients: int, duration_s:
         t0 = time.monotonic()
         await asyncio.gather(probe(), *(user(i) for i in range(clients)))
         wall = time.monotonic() - t0
+    load.by_path = by_path  # the last run's latencies per read, for the breakdown
     return lat, health, errors, wall
+
+
+def warm_up(lab: BenchLab, paths: list[str]) -> None:
+    """Every read once, one after another, before anything is timed: a page's first visit builds
+    what later visits take from the cache (and the warmer), which is not what the ratio compares."""
+    with httpx.Client(base_url=lab.url, headers={"Authorization": f"Bearer {lab.token}"}, timeout=120) as http:
+        if any(not p.startswith("/api/") for p in paths):
+            http.post("/api/v1/auth/login", json={"email": "bench@gse.lab", "password": "bench-password"}
+                      ).raise_for_status()
+        for path in paths:
+            http.get(path).raise_for_status()
 
 
 class JobStream(threading.Thread):
@@ -138,6 +156,7 @@ def main() -> int:
         lab.start_api()
         lab.start_worker(concurrency=args.worker_concurrency)
         paths = prepare(lab, args.pages)
+        warm_up(lab, paths)
         idle = None
         if not args.no_jobs:
             # the same reads by the same clients with no job running: the baseline of INTERFACE.md's ratio
@@ -159,6 +178,9 @@ def main() -> int:
               f"p99 {ms(pct(lat, .99)):.1f} ms; /health p95 {ms(pct(health, .95)):.1f} ms "
               f"(median {ms(statistics.median(health)):.1f} ms)"
               + (f"; {stream.done} {what} finished meanwhile" if stream else ""))
+        per = "; ".join(f"{p.split('?')[0]} {ms(pct(v, .5)):.0f}/{ms(pct(v, .95)):.0f}"
+                        for p, v in load.by_path.items())
+        print(f"per read under the jobs, p50/p95 ms: {per}")
         if errors:
             print("errors (first 10):", *errors[:10], sep="\n  ")
         report("api.p95_dashboard_over_health", pct(lat, .95) / pct(health, .95), target=5.0, later=3.0,
