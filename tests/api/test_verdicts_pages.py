@@ -134,3 +134,16 @@ def test_the_comparison_is_built_again_for_a_renamed_prosthesis_but_not_for_an_u
     assert cache.stats()["builds"] == built + 1
     m = re.search(r'data-figure="grid-interface">(.*?)</script>', page, re.S)
     assert "Otto 7E7 Mark II" in json.dumps(json.loads(m.group(1)))
+
+
+def test_the_warmer_builds_once_the_data_has_settled_or_after_its_longest_wait():
+    from frontend.warm import PageWarmer
+
+    w = PageWarmer(interval_s=3.0, max_wait_s=30.0)
+    assert w.due(("v1",), 0.0) is False  # a first change: look again once before building
+    assert w.due(("v1",), 3.0) is True  # unchanged for an interval: settled
+    w.last_version, w._seen, w._changed_at = ("v1",), None, None  # what run() does after a build
+    assert w.due(("v1",), 6.0) is False  # built: nothing to do
+    # a study storing runs: the version moves at every look, built only after the longest wait
+    built_at = [t for t in range(9, 60, 3) if w.due((f"run {t}",), float(t))]
+    assert built_at and built_at[0] - 9 >= 30 and built_at[0] - 9 < 33
