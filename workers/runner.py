@@ -298,7 +298,7 @@ def _finish(ctx: JobContext, status: str, **values: Any) -> bool:
 
 cancel_siblings = job_engine.cancel_siblings  # a child failed: its parent will fail, so stop the others
 cancel_children = job_engine.cancel_children
-children_states = job_engine.children_states  # the children of a parent, in submission order
+children_states = job_engine.children_states  # the children of a parent, in the parent's (grid) order
 
 
 def succeeded_children(job_id: int, name=lambda k: f"child job {k['id']}") -> list[dict[str, Any]]:

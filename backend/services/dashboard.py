@@ -14,6 +14,7 @@ from sqlalchemy.orm import Session, selectinload
 
 from backend.db.models import TERMINAL, Benchmark, GaitReference, Job, JobLog, Prosthesis, Subject, TrainedModel, Trial, \
     User
+from backend.services import job_engine
 from backend.services import jobs as job_service
 from backend.services.errors import NotFound
 from backend.services.models import model_document
@@ -316,8 +317,9 @@ def job_page_document(db: Session, job_id: int) -> dict[str, Any]:
         raise NotFound("job", job_id)
     doc = job_service.job_document(db, job)
     logs = list(db.scalars(select(JobLog).where(JobLog.job_id == job_id).order_by(JobLog.seq).limit(2000)))
-    children = [job_service.job_document(db, c, with_result=False)
-                for c in db.scalars(select(Job).where(Job.parent_id == job_id).order_by(Job.id))]
+    kids = sorted(db.scalars(select(Job).where(Job.parent_id == job_id)),
+                  key=lambda c: job_engine.child_order(c.child_key, c.id))  # grid order, not submission order
+    children = [job_service.job_document(db, c, with_result=False) for c in kids]
     by = db.get(User, job.submitted_by) if job.submitted_by else None
     return {"job": doc, "logs": logs, "children": children, "submitter": by.email if by else "–",
             "names": prosthesis_names(db)}

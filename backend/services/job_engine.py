@@ -187,12 +187,19 @@ def cancel_children(parent_id: int) -> None:
                    .values(cancel_requested=True))
 
 
+def child_order(child_key: str | None, job_id: int) -> tuple:
+    """The parent's order of its children: a keyed child by its key (which starts with its cell's
+    index in the parent's grid, whatever order the cells were submitted in), then unkeyed ones by id."""
+    return (child_key is None, child_key or "", job_id)
+
+
 def children_states(job_id: int) -> list[dict[str, Any]]:
-    """The children of a parent, in submission order (for its collect phase)."""
+    """The children of a parent in the parent's order (``child_order``), for its collect phase."""
     with session_scope() as db:
-        rows = db.execute(select(Job.id, Job.kind, Job.status, Job.params, Job.result, Job.error_reason)
-                          .where(Job.parent_id == job_id).order_by(Job.id)).all()
-    return [dict(r._mapping) for r in rows]
+        rows = db.execute(select(Job.id, Job.kind, Job.status, Job.params, Job.result, Job.error_reason,
+                                 Job.child_key).where(Job.parent_id == job_id)).all()
+    rows = sorted(rows, key=lambda r: child_order(r.child_key, r.id))
+    return [{k: v for k, v in r._mapping.items() if k != "child_key"} for r in rows]
 
 
 def resume_parent_if_done(parent_id: int, send: Send) -> None:

@@ -104,12 +104,26 @@ def cell_key(i: int, kind: str, params: dict) -> str:
     return f"{i:05d}-{digest}"
 
 
+def expected_cost(kind: str, params: dict) -> float:
+    """A child's relative run time, for the submission order only: a batch of runs costs its runs,
+    the ANN more than position control (the network and observer every step), an arm driven by
+    trained models more again."""
+    if kind == "simulate_batch":
+        return float(len(params.get("variants") or [])) or 1.0
+    cost = 1.2 if params.get("controller") == "ann" else 1.0
+    return cost * (1.5 if params.get("model_equilibrium") else 1.0)
+
+
 def submit(ctx: JobContext, p) -> None:
     """Submit the study's children, each keyed by its cell: cells an earlier (or a concurrent, stale)
-    attempt of this job made are not made again."""
+    attempt of this job made are not made again. The longest are sent first (so that with several
+    worker processes none is left running the last long one alone); each keeps its grid index in its
+    key, and the collect phase reads them in grid order (``job_engine.child_order``)."""
     specs = child_specs(ctx, p)
     made = 0
-    for i, (kind, params) in enumerate(specs):
+    order = sorted(range(len(specs)), key=lambda i: -expected_cost(*specs[i]))  # stable: grid order among equals
+    for i in order:
+        kind, params = specs[i]
         ctx.check_cancel()
         if ctx.submit_child(kind, params, key=cell_key(i, kind, params)) is not None:
             made += 1
