@@ -13,6 +13,13 @@ changes, so a clinician's first visit after a study finds them built.
 
 One build per key at a time: a page asking for figures another thread is building waits for that
 build instead of doing the same work again (the warmer and a first visit, or two visitors).
+
+While the lab computes, a grid's runs change every few seconds (each run a study stores), and under
+load a grid's build takes seconds. A page that names its *view* (the comparison under its filters, a
+study) and a ``rebuild`` is then answered at once with the view's figures of its previous runs, marked
+``stale``, while one background thread builds the new ones (``rebuild`` opens its own session); the
+page says so. Only new runs are answered that way: when the version changes (a renamed prosthesis,
+an edited subject) the page waits for figures built from the edit.
 """
 
 from __future__ import annotations
@@ -23,28 +30,106 @@ from typing import Callable
 
 from backend.services.dashboard import data_version
 
-__all__ = ["clear", "data_version", "figures", "has", "stats"]
+__all__ = ["Figures", "clear", "data_version", "figures", "has", "settle", "stats"]
 
 MAX_ENTRIES = 64
 _lock = threading.Lock()
 _entries: OrderedDict[tuple, list] = OrderedDict()
 _building: dict[tuple, threading.Event] = {}
-_stats = {"hits": 0, "builds": 0, "waits": 0}
+_stats = {"hits": 0, "builds": 0, "waits": 0, "stale": 0}
+_latest: dict[tuple, tuple[tuple, tuple, "Figures"]] = {}  # view -> (key, version, figures) last built
+_refreshing: dict[tuple, threading.Thread] = {}
+_local = threading.local()  # .inline: build here, never answer stale (the rebuild thread, the warmer)
 
 
-def figures(version: tuple, key: tuple, build: Callable[[], list]) -> list:
+class Figures(list):
+    """A page's figures; ``stale`` when they are the view's previous runs' (newer ones are being built)."""
+    stale = False
+    built_at: float = 0.0
+
+    @property
+    def built_clock(self) -> str:
+        import datetime as dt
+
+        return dt.datetime.fromtimestamp(self.built_at, dt.timezone.utc).strftime("%H:%M:%S UTC")
+
+
+def inline():
+    """``with cache.inline():`` figures asked for in this thread are built here, never answered stale."""
+    return _Inline()
+
+
+class _Inline:
+    def __enter__(self):
+        self.before = getattr(_local, "inline", False)
+        _local.inline = True
+
+    def __exit__(self, *exc):
+        _local.inline = self.before
+
+
+def _refresh(view: tuple, rebuild: Callable[[], object]) -> None:
+    try:
+        with inline():
+            rebuild()
+    except Exception:  # the next visit builds (or shows) what it can; nothing is left half-cached
+        import logging
+
+        logging.getLogger("gse.cache").exception("rebuilding the figures of %s failed", view[:1])
+    finally:
+        with _lock:
+            _refreshing.pop(view, None)
+
+
+def settle(timeout: float = 60.0) -> bool:
+    """Wait until no background rebuild is running (tests, shutdown); whether none is left."""
+    import time
+
+    end = time.monotonic() + timeout
+    while True:
+        with _lock:
+            threads = list(_refreshing.values())
+        if not threads:
+            return True
+        for t in threads:
+            t.join(max(0.0, end - time.monotonic()))
+        if time.monotonic() >= end:
+            with _lock:
+                return not _refreshing
+
+
+def figures(version: tuple, key: tuple, build: Callable[[], list], *, view: tuple | None = None,
+            rebuild: Callable[[], object] | None = None) -> Figures:
     """``build()``'s figures for ``key``, built once per data version (their JSON rendered once too).
 
     Take ``version`` (:func:`data_version`, ``grid_version``) *before* loading what ``build`` reads: then
     the data a cached entry was built from is never older than the version it is filed under.
+    With ``view`` and ``rebuild``: when the view has figures of other runs under this same version,
+    those are answered (``stale``) and ``rebuild()`` runs once in the background to build these.
     """
     full = (key, version)
+    if view is not None and rebuild is not None and not getattr(_local, "inline", False):
+        with _lock:
+            hit = _entries.get(full)
+            last = _latest.get(view)
+            if hit is None and last is not None and last[1] == version and last[0] != key:
+                if view not in _refreshing:
+                    t = threading.Thread(target=_refresh, args=(view, rebuild), daemon=True,
+                                         name="figure-rebuild")
+                    _refreshing[view] = t
+                    t.start()
+                _stats["stale"] += 1
+                out = Figures(last[2])
+                out.stale, out.built_at = True, last[2].built_at
+                return out
     while True:
         with _lock:
             hit = _entries.get(full)
             if hit is not None:
                 _entries.move_to_end(full)
                 _stats["hits"] += 1
+                if view is not None:
+                    _latest[view] = (key, version, hit)
                 return hit
             pending = _building.get(full)
             if pending is None:
@@ -53,11 +138,16 @@ def figures(version: tuple, key: tuple, build: Callable[[], list]) -> list:
             _stats["waits"] += 1
         pending.wait(120)  # another thread builds it; take its result (or build if it failed)
     try:
-        figs = build()
+        import time
+
+        figs = Figures(build())
+        figs.built_at = time.time()
         for f in figs:
             f.json()  # render now, so a later page load only copies the text
         with _lock:
             _entries[full] = figs
+            if view is not None:
+                _latest[view] = (key, version, figs)
             _stats["builds"] += 1
             while len(_entries) > MAX_ENTRIES:
                 _entries.popitem(last=False)
@@ -81,3 +171,4 @@ def stats() -> dict[str, int]:
 def clear() -> None:
     with _lock:
         _entries.clear()
+        _latest.clear()

@@ -278,7 +278,9 @@ def run_key(runs) -> tuple:
 
 def compare_figures(db, wanted: list[str], subject: str | None, speed: str, controller: str) -> tuple[dict, list]:
     """The comparison page's document and its figures (from the figure cache; ``frontend.warm`` builds
-    the default views ahead of the first visit through this same function)."""
+    the default views ahead of the first visit through this same function). When runs arrived since
+    the view's figures were built, those are answered (marked stale) while its own session rebuilds them."""
+    from backend.services.common import session_scope
     from frontend import cache
 
     version = dashboard.grid_version(db)
@@ -287,7 +289,13 @@ def compare_figures(db, wanted: list[str], subject: str | None, speed: str, cont
     figs = []
     if runs:
         key = ("compare", run_key(runs), controller)
-        figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, controller))
+
+        def rebuild() -> None:
+            with session_scope() as own:
+                compare_figures(own, wanted, subject, speed, controller)
+
+        figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, controller),
+                             view=("compare", tuple(wanted), subject, speed, controller), rebuild=rebuild)
     return doc, figs
 
 
@@ -446,9 +454,18 @@ def studies_page(request: Request, db: SessionDep, viewer: PageViewer):
     return render(request, "studies.html", viewer, **dashboard.studies_document(db))
 
 
-def study_context(db, job) -> dict:
-    """What a study's page and report show: its job document, runs, figures and tables."""
+def study_context(db, job, allow_stale: bool = False) -> dict:
+    """What a study's page and report show: its job document, runs, figures and tables. With
+    ``allow_stale`` (the page, not the report) a running study's newest runs may be answered with the
+    figures of its earlier runs while they are rebuilt (``frontend.cache``)."""
+    from backend.services.common import session_scope
     from frontend import cache
+
+    job_id = job.id
+
+    def rebuild() -> None:
+        with session_scope() as own:
+            study_context(own, dashboard.study_job(own, job_id))
 
     version = dashboard.grid_version(db)
     doc = dashboard.study_document(db, job)
@@ -456,7 +473,8 @@ def study_context(db, job) -> dict:
     figs = []
     if runs:
         key = ("study", job.id, run_key(runs))
-        figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, "ann"))
+        figs = cache.figures(version, key, lambda: panels.grid_figures(db, runs, "ann"),
+                             view=("study", job_id), rebuild=rebuild if allow_stale else None)
     names = doc["names"]
     params = job.params or {}
     from frontend.verdicts import study_verdict
@@ -476,7 +494,7 @@ def study_context(db, job) -> dict:
 @router.get("/studies/{job_id}")
 def study_page(job_id: IdPath, request: Request, db: SessionDep, viewer: PageViewer):
     job = dashboard.study_job(db, job_id)
-    return render(request, "study.html", viewer, **study_context(db, job))
+    return render(request, "study.html", viewer, **study_context(db, job, allow_stale=True))
 
 
 @router.get("/studies/{job_id}/report.html")

@@ -25,8 +25,13 @@ NEWEST_STUDIES = 3
 def warm_once(db) -> int:
     """Build what is not yet built for the current data version; returns the number of views visited."""
     from backend.services.dashboard import newest_studies
-    from frontend import pages
+    from frontend import cache, pages
 
+    with cache.inline():  # build here: never answered with a view's earlier figures
+        return _warm(db, newest_studies, pages)
+
+
+def _warm(db, newest_studies, pages) -> int:
     n = 0
     for controller in ("ann", "position"):
         pages.compare_figures(db, [], None, "", controller)

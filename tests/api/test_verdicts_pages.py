@@ -90,8 +90,16 @@ def test_the_comparison_shows_a_run_stored_after_the_first_visit(client, users):
 
         capture, subject = db.get(Trial, capture_id), db.get(Subject, subject_id)
         _run(db, capture, ids[1], subject, "helix-3d", stance=60.0, grf=11.0, rmse_m=0.0004)
-    after = interface_figure(client.get("/prostheses/compare").text)
-    assert "Helix3D" in after and "Otto 7E7" in after
+    # a new run: answered at once with the figures of the earlier runs, said so, while they are rebuilt
+    page = client.get("/prostheses/compare").text
+    assert 'data-figures="stale"' in page and "Helix3D" not in interface_figure(page)
+    assert "Helix3D" in page  # the tables are read fresh
+    from frontend import cache
+
+    assert cache.settle(60)
+    page = client.get("/prostheses/compare").text
+    after = interface_figure(page)
+    assert "Helix3D" in after and "Otto 7E7" in after and 'data-figures="stale"' not in page
 
 
 def test_the_warmer_builds_the_comparison_before_its_first_visit(client, users):
