@@ -17,8 +17,9 @@ build instead of doing the same work again (the warmer and a first visit, or two
 While the lab computes, a grid's runs change every few seconds (each run a study stores), and under
 load a grid's build takes seconds. A page that names its *view* (the comparison under its filters, a
 study) and a ``rebuild`` is then answered at once with the view's figures of its previous runs, marked
-``stale``, while one background thread builds the new ones (``rebuild`` opens its own session); the
-page says so. Only new runs are answered that way: when the version changes (a renamed prosthesis,
+``stale``, while one background thread builds the new ones (``rebuild`` opens its own session; at most
+one rebuild of a view per ``max(MIN_REBUILD_S, 4 × its last build time)``, a rebuild due sooner
+waits for its turn); the page says so. Only new runs are answered that way: when the version changes (a renamed prosthesis,
 an edited subject) the page waits for figures built from the edit.
 """
 
@@ -42,10 +43,14 @@ _refreshing: dict[tuple, threading.Thread] = {}
 _local = threading.local()  # .inline: build here, never answer stale (the rebuild thread, the warmer)
 
 
+MIN_REBUILD_S = 5.0
+
+
 class Figures(list):
     """A page's figures; ``stale`` when they are the view's previous runs' (newer ones are being built)."""
     stale = False
     built_at: float = 0.0
+    build_s: float = 0.0
 
     @property
     def built_clock(self) -> str:
@@ -68,8 +73,12 @@ class _Inline:
         _local.inline = self.before
 
 
-def _refresh(view: tuple, rebuild: Callable[[], object]) -> None:
+def _refresh(view: tuple, rebuild: Callable[[], object], delay_s: float = 0.0) -> None:
     try:
+        if delay_s > 0:
+            import time
+
+            time.sleep(delay_s)  # the view was built moments ago: the runs that arrive meanwhile join this build
         with inline():
             rebuild()
     except Exception:  # the next visit builds (or shows) what it can; nothing is left half-cached
@@ -113,14 +122,20 @@ def figures(version: tuple, key: tuple, build: Callable[[], list], *, view: tupl
             hit = _entries.get(full)
             last = _latest.get(view)
             if hit is None and last is not None and last[1] == version and last[0] != key:
+                import time
+
+                # at most one rebuild of a view per max(MIN_REBUILD_S, 4 × its last build): while runs
+                # keep arriving the web process spends at most about a fifth of its time on them
+                spacing = max(MIN_REBUILD_S, 4.0 * last[2].build_s)
                 if view not in _refreshing:
-                    t = threading.Thread(target=_refresh, args=(view, rebuild), daemon=True,
+                    delay = max(0.0, last[2].built_at + spacing - time.time())
+                    t = threading.Thread(target=_refresh, args=(view, rebuild, delay), daemon=True,
                                          name="figure-rebuild")
                     _refreshing[view] = t
                     t.start()
                 _stats["stale"] += 1
                 out = Figures(last[2])
-                out.stale, out.built_at = True, last[2].built_at
+                out.stale, out.built_at, out.build_s = True, last[2].built_at, last[2].build_s
                 return out
     while True:
         with _lock:
@@ -140,10 +155,12 @@ def figures(version: tuple, key: tuple, build: Callable[[], list], *, view: tupl
     try:
         import time
 
+        t0 = time.time()
         figs = Figures(build())
-        figs.built_at = time.time()
         for f in figs:
             f.json()  # render now, so a later page load only copies the text
+        figs.built_at = time.time()
+        figs.build_s = figs.built_at - t0
         with _lock:
             _entries[full] = figs
             if view is not None:

@@ -336,7 +336,9 @@ def trials_page(request: Request, db: SessionDep, viewer: PageViewer,
 def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageViewer):
     from frontend import cache
 
-    version = dashboard.data_version(db)
+    # a trial's figures depend on it, its analysis and what a grid's do (subjects, names, references):
+    # not on the rest of the lab's data, which a running study changes with every run it stores
+    version = dashboard.grid_version(db)
     page = dashboard.trial_page_document(db, trial_id)
     t, related = page["trial"], page["related"]
     runs = related.pop("replay_runs")
@@ -344,7 +346,8 @@ def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageV
     from frontend.verdicts import trial_verdict
 
     verdict = trial_verdict(t, related.pop("siblings"), page["bypass"])
-    figs = cache.figures(version, ("trial", t.id), lambda: panels.trial_figures(db, t, bypass=page["bypass"]))
+    figs = cache.figures(version, ("trial", t.id, t.analysis_job_id),
+                         lambda: panels.trial_figures(db, t, bypass=page["bypass"]))
     return render(request, "trial.html", viewer, trial=t, doc=page["doc"], analysis=t.analysis, pending=page["pending"],
                   figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=page["producer"],
                   prosthetic_side=data.prosthetic_side(t), bypass=page["bypass"],
