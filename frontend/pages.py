@@ -346,8 +346,11 @@ def trial_page(trial_id: IdPath, request: Request, db: SessionDep, viewer: PageV
     from frontend.verdicts import trial_verdict
 
     verdict = trial_verdict(t, related.pop("siblings"), page["bypass"])
-    figs = cache.figures(version, ("trial", t.id, t.analysis_job_id),
-                         lambda: panels.trial_figures(db, t, bypass=page["bypass"]))
+    # the analysis job is named when it is queued and writes its document when it succeeds: the key
+    # changes with the job, with the document's arrival and with the job's state while it is pending
+    pending = page["pending"]
+    key = ("trial", t.id, t.analysis_job_id, bool(t.analysis), pending["status"] if pending else None)
+    figs = cache.figures(version, key, lambda: panels.trial_figures(db, t, bypass=page["bypass"]))
     return render(request, "trial.html", viewer, trial=t, doc=page["doc"], analysis=t.analysis, pending=page["pending"],
                   figures=figs, summary=(t.meta or {}).get("summary") or {}, producer=page["producer"],
                   prosthetic_side=data.prosthetic_side(t), bypass=page["bypass"],
