@@ -31,7 +31,7 @@ from typing import Callable
 
 from backend.services.dashboard import data_version
 
-__all__ = ["Figures", "clear", "data_version", "figures", "has", "settle", "stats"]
+__all__ = ["Figures", "clear", "data_version", "figures", "has", "inline", "settle", "stats"]
 
 MAX_ENTRIES = 64
 _lock = threading.Lock()
