@@ -38,7 +38,8 @@ _lock = threading.Lock()
 _entries: OrderedDict[tuple, list] = OrderedDict()
 _building: dict[tuple, threading.Event] = {}
 _stats = {"hits": 0, "builds": 0, "waits": 0, "stale": 0}
-_latest: dict[tuple, tuple[tuple, tuple, "Figures"]] = {}  # view -> (key, version, figures) last built
+# view -> (key, version, figures) last built; as bounded as the entries (a view's filters come from the URL)
+_latest: OrderedDict[tuple, tuple[tuple, tuple, "Figures"]] = OrderedDict()
 _refreshing: dict[tuple, threading.Thread] = {}
 _local = threading.local()  # .inline: build here, never answer stale (the rebuild thread, the warmer)
 
@@ -107,6 +108,14 @@ def settle(timeout: float = 60.0) -> bool:
                 return not _refreshing
 
 
+def _remember(view: tuple, key: tuple, version: tuple, figs: "Figures") -> None:
+    """Under ``_lock``: the view's newest figures, the least recently used views dropped past MAX_ENTRIES."""
+    _latest[view] = (key, version, figs)
+    _latest.move_to_end(view)
+    while len(_latest) > MAX_ENTRIES:
+        _latest.popitem(last=False)
+
+
 def figures(version: tuple, key: tuple, build: Callable[[], list], *, view: tuple | None = None,
             rebuild: Callable[[], object] | None = None) -> Figures:
     """``build()``'s figures for ``key``, built once per data version (their JSON rendered once too).
@@ -144,7 +153,7 @@ def figures(version: tuple, key: tuple, build: Callable[[], list], *, view: tupl
                 _entries.move_to_end(full)
                 _stats["hits"] += 1
                 if view is not None:
-                    _latest[view] = (key, version, hit)
+                    _remember(view, key, version, hit)
                 return hit
             pending = _building.get(full)
             if pending is None:
@@ -164,7 +173,7 @@ def figures(version: tuple, key: tuple, build: Callable[[], list], *, view: tupl
         with _lock:
             _entries[full] = figs
             if view is not None:
-                _latest[view] = (key, version, figs)
+                _remember(view, key, version, figs)
             _stats["builds"] += 1
             while len(_entries) > MAX_ENTRIES:
                 _entries.popitem(last=False)

@@ -155,3 +155,13 @@ def test_the_warmer_builds_once_the_data_has_settled_or_after_its_longest_wait()
     # a study storing runs: the version moves at every look, built only after the longest wait
     built_at = [t for t in range(9, 60, 3) if w.due((f"run {t}",), float(t))]
     assert built_at and built_at[0] - 9 >= 30 and built_at[0] - 9 < 33
+
+
+def test_the_figures_remembered_per_view_are_bounded():
+    from frontend import cache
+
+    cache.clear()
+    for i in range(cache.MAX_ENTRIES + 20):  # views named by URL filters: as many as a visitor types
+        cache.figures(("v",), ("k", i), lambda: [], view=("compare", str(i)))
+    assert len(cache._latest) == cache.MAX_ENTRIES and ("compare", "0") not in cache._latest
+    cache.clear()
