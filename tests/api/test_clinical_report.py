@@ -22,17 +22,14 @@ if not PIG.exists():
     PIG = Path("/work/shared/data/c3d/btk_PiG_Motion-FlatFoot-Full.c3d")
 MAX_REPORT_BYTES = 2_000_000
 
+from tests.api.test_dashboard_pages import _log_in  # noqa: E402
+
 
 @pytest.fixture
 def lab_any(sqlite_lab):
     return sqlite_lab
 
 
-def _log_in(client, role="viewer"):
-    token = re.search(r'name="login_csrf" value="([^"]+)"', client.get("/login").text).group(1)
-    r = client.post("/login", data={"email": f"{role}@test.lab", "password": f"{role}-password", "next": "/",
-                                    "login_csrf": token}, follow_redirects=False)
-    assert r.status_code == 303, r.text
 
 
 def _figures(html: str) -> dict[str, dict]:
