@@ -233,6 +233,9 @@ class WorkerProcess:
             self.kill(signal.SIGTERM)
 
 
+_LIVE_WORKERS: list[WorkerProcess] = []  # the workers of the running test, whose logs a timed-out wait shows
+
+
 @pytest.fixture
 def start_worker(lab_any):
     started: list[WorkerProcess] = []
@@ -240,11 +243,13 @@ def start_worker(lab_any):
     def _start(**kw) -> WorkerProcess:
         w = WorkerProcess(lab_any, **kw)
         started.append(w)
+        _LIVE_WORKERS.append(w)
         return w
 
     yield _start
     for w in started:
         w.stop()
+        _LIVE_WORKERS.remove(w)
 
 
 @pytest.fixture
@@ -259,7 +264,9 @@ def wait_job(client, headers, job_id: int, timeout: float = 60.0, until=("succee
         if j["status"] in until:
             return j
         if time.monotonic() > deadline:
-            raise AssertionError(f"job {job_id} still {j['status']} after {timeout} s: {j}")
+            logs = "".join(f"\n--- worker {w.proc.pid} (exit {w.proc.poll()}), last of {w.log_path.name}:\n"
+                           f"{w.log()[-4000:]}" for w in _LIVE_WORKERS)
+            raise AssertionError(f"job {job_id} still {j['status']} after {timeout} s: {j}{logs}")
         time.sleep(0.05)
 
 
