@@ -40,6 +40,9 @@ class Settings(BaseSettings):
     job_max_attempts: int = 3
     max_queued_jobs_per_user: int = 1000  # jobs one user may have waiting (429 past it)
     reaper_interval_s: float = 10.0
+    # a worker node restarts itself in place when a job message waited this long in it while a pool
+    # process was free (its pool takes no work: workers.lifecycle.PoolWatch); 0: never
+    worker_wedged_s: float = Field(default=60.0, ge=0)
     broker_visibility_timeout_s: int = 6 * 3600  # above the longest job (Redis re-delivery)
     keep_alive_s: float = Field(default=75.0, gt=0, le=3600)  # idle keep-alive connections (nginx's default)
     # CPU priority of worker processes (nice 0–19): above the web process's 0, so pages and the API

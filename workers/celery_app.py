@@ -67,10 +67,19 @@ app = make_app()
 
 @worker_process_init.connect
 def _fresh_connections(**_kw) -> None:
-    # Connections must not be shared across the prefork pool's fork.
+    # Connections must not be shared across the prefork pool's fork: a pool process opens its own,
+    # for the lab's database and for the broker (a parent job sends its children from here).
     from backend.db.session import dispose_all
 
-    dispose_all()
+    dispose_all(after_fork=True)
+    try:
+        from kombu.transport.sqlalchemy import Channel
+
+        for engine, _session in list(Channel._engines.values()):
+            engine.dispose(close=False)
+        Channel._engines.clear()
+    except ImportError:
+        pass
 
 
 QUEUES = ("short", "long")

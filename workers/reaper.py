@@ -18,9 +18,11 @@ from __future__ import annotations
 import datetime as dt
 import logging
 import threading
+from collections.abc import Callable
 
 from backend.services import job_engine
 from backend.settings import get_settings
+from workers import forkgate
 
 log = logging.getLogger("gse.reaper")
 
@@ -42,11 +44,13 @@ class ReaperThread(threading.Thread):
     """The reaper's passes, every ``interval_s``; in a worker node it also writes the node's heartbeat
     (``node``: its name) every ``job_heartbeat_s``, so a node has one housekeeping thread."""
 
-    def __init__(self, interval_s: float | None = None, node: str | None = None):
+    def __init__(self, interval_s: float | None = None, node: str | None = None,
+                 watch: Callable[[float], None] | None = None):
         super().__init__(daemon=True, name="gse-reaper")
         s = get_settings()
         self.interval_s = interval_s or s.reaper_interval_s
         self.node, self.beat_s = node, s.job_heartbeat_s
+        self.watch = watch  # called each step with the monotonic time (a node's pool watch)
         self.stopped = threading.Event()
 
     def run(self) -> None:
@@ -59,15 +63,22 @@ class ReaperThread(threading.Thread):
             if self.node and now >= next_beat:
                 next_beat = now + self.beat_s
                 try:
-                    job_engine.node_seen(self.node)
+                    with forkgate.inside():
+                        job_engine.node_seen(self.node)
                 except Exception:  # a missed beat is tolerated; the reaper allows several
                     log.warning("node heartbeat failed", exc_info=True)
             if now >= next_reap:
                 next_reap = now + self.interval_s
                 try:
-                    reap_once()
+                    with forkgate.inside():
+                        reap_once()
                 except Exception:  # the database may be down; try again next time
                     log.warning("reaper pass failed", exc_info=True)
+            if self.watch is not None:
+                try:
+                    self.watch(now)
+                except Exception:
+                    log.warning("pool watch failed", exc_info=True)
 
     def stop(self) -> None:
         self.stopped.set()

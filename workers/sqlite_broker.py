@@ -8,7 +8,8 @@ write lock while the queue is empty) and takes a message with one statement; it 
 broker file in WAL mode (a poll or a send no longer waits for the other) and removes consumed
 messages, which kombu keeps for ever (one row a job, so the file and the look grew with the lab's
 history). The messages, their order (oldest first) and their one delivery are kombu's; other
-databases than SQLite get kombu's channel unchanged.
+databases than SQLite get kombu's channel unchanged. A worker's pool process is not forked while a
+poll or a send is inside SQLite (``workers.forkgate``).
 """
 
 from __future__ import annotations
@@ -22,6 +23,8 @@ from kombu.transport import sqlalchemy as _sqla
 from kombu.utils.encoding import bytes_to_str
 from kombu.utils.json import loads
 from sqlalchemy import delete, event, false, select, true, update
+
+from workers import forkgate
 
 POLL_S = 0.05
 KEEP_CONSUMED_S = 3600.0  # a consumed message is never delivered again; kept an hour for inspection
@@ -55,7 +58,27 @@ class Channel(_sqla.Channel):
             qid = self._queue_ids[queue] = self._get_or_create(queue).id
         return qid
 
+    def _put(self, queue, payload, **kwargs):
+        with forkgate.inside():
+            return super()._put(queue, payload, **kwargs)
+
+    def _new_queue(self, queue, **kwargs):
+        with forkgate.inside():
+            return super()._new_queue(queue, **kwargs)
+
+    def _size(self, queue):
+        with forkgate.inside():
+            return super()._size(queue)
+
+    def _purge(self, queue):
+        with forkgate.inside():
+            return super()._purge(queue)
+
     def _get(self, queue):
+        with forkgate.inside():  # a pool process is never forked while this thread is in SQLite
+            return self._take(queue)
+
+    def _take(self, queue):
         session = self.session
         if session.bind.dialect.name != "sqlite":
             return super()._get(queue)

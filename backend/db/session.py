@@ -106,10 +106,11 @@ def release_connection(db: Session) -> None:
         db.commit()
 
 
-def dispose_all() -> None:
-    """Close every pooled connection (after a fork, or between tests)."""
+def dispose_all(after_fork: bool = False) -> None:
+    """Drop every pooled connection: closed between tests; after a fork only forgotten (the parent
+    process still uses them, and SQLite's must not be touched from the child)."""
     with _lock:
         for eng in _engines.values():
-            eng.dispose()
+            eng.dispose(close=not after_fork)
         _engines.clear()
         _factories.clear()
