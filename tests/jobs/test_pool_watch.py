@@ -24,6 +24,14 @@ def _children(pid: int) -> list[int]:
     return out
 
 
+def _alive(pid: int) -> bool:
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 class _Req:
     def __init__(self, rid: str):
         self.id = rid
@@ -52,6 +60,7 @@ def test_a_node_whose_idle_pool_process_was_killed_restarts_itself_and_runs_the_
     (child,) = _children(worker.proc.pid)
     os.kill(child, signal.SIGKILL)
     time.sleep(1.0)
+    stuck = _children(worker.proc.pid)  # its replacement, which can never take the lock
     r = client.post("/api/v1/jobs", json={"kind": "noop", "params": {"message": "after the kill"}},
                     headers=users.h("admin"))
     job = wait_job(client, users.h("viewer"), r.json()["id"], timeout=90)
@@ -59,5 +68,6 @@ def test_a_node_whose_idle_pool_process_was_killed_restarts_itself_and_runs_the_
     log = worker.log()
     assert "its pool takes no work" in log and "restarting in place" in log, log[-3000:]
     assert worker.proc.poll() is None  # the same process, executed afresh
+    assert stuck and not any(_alive(pid) for pid in stuck)  # the wedged pool process was killed
     lines = [e["line"] for e in client.get(f"/api/v1/jobs/{job['id']}/log", headers=users.h("viewer")).json()["lines"]]
     assert any("sent again" in line for line in lines), lines
