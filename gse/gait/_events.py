@@ -81,9 +81,20 @@ def side_vertical_force(recording: Recording, side: str, threshold_n: float = DE
                         min_stance_s: float = DEFAULT_MIN_STANCE_S,
                         min_swing_s: float = DEFAULT_MIN_SWING_S) -> tuple[np.ndarray, np.ndarray] | None:
     """(time, fz) of one foot: its own stream, or the unassigned plates' force during its contacts."""
+    f = side_plate_force(recording, side, ("fz",), threshold_n, min_stance_s, min_swing_s)
+    return None if f is None else (f[0], f[1][:, 0])
+
+
+def side_plate_force(recording: Recording, side: str, channels: tuple[str, ...] = ("fz",),
+                     threshold_n: float = DEFAULT_THRESHOLD_N, min_stance_s: float = DEFAULT_MIN_STANCE_S,
+                     min_swing_s: float = DEFAULT_MIN_SWING_S) -> tuple[np.ndarray, np.ndarray] | None:
+    """(time, (n, len(channels))) of one foot: its own ``grf_<side>`` stream's channels, or the
+    unassigned plates' during that foot's contacts (the contacts the vertical force is cut at),
+    resampled onto the finest plate's clock (plates can differ in rate). None when there is no such
+    force, or a plate the foot stood on lacks a channel."""
     own = recording.streams.get(f"grf_{side}")
-    if own is not None and own.has("fz"):
-        return own.time, own.channel("fz")
+    if own is not None and all(own.has(c) for c in channels):
+        return own.time, own.columns(list(channels))
     plates = [p for p in _plates(recording) if p.side is None]
     if not plates:
         return None
@@ -91,14 +102,17 @@ def side_vertical_force(recording: Recording, side: str, threshold_n: float = DE
                 if c.side == side and c.plate.side is None]
     if not contacts:
         return None
-    # Plates can differ in rate; resample onto the finest one.
     base = max(plates, key=lambda p: p.time.size)
-    out = np.zeros_like(base.fz)
+    out = np.zeros((base.time.size, len(channels)))
     for c in contacts:
-        p = c.plate
-        lo, hi = p.time[c.i_on], p.time[c.i_off]
+        stream = recording.stream(c.plate.name)
+        if not all(stream.has(k) for k in channels):
+            return None
+        lo, hi = c.plate.time[c.i_on], c.plate.time[c.i_off]
         sel = (base.time >= lo) & (base.time <= hi)
-        out[sel] += np.interp(base.time[sel], p.time, np.nan_to_num(p.fz))
+        values = np.nan_to_num(stream.columns(list(channels)))
+        for k in range(len(channels)):
+            out[sel, k] += np.interp(base.time[sel], stream.time, values[:, k])
     return base.time, out
 
 

@@ -20,7 +20,7 @@ from __future__ import annotations
 import numpy as np
 
 from gse.gait._cycles import CycleBand, _band, gait_cycles, loaded_cycles, quantity_signal
-from gse.gait._events import DEFAULT_THRESHOLD_N, DEFAULT_MIN_STANCE_S, DEFAULT_MIN_SWING_S, _contacts, _plates
+from gse.gait._events import DEFAULT_THRESHOLD_N, side_plate_force
 from gse.recording import SIDE_SUFFIX, SIDES, GaitEvent, Recording
 
 PLANES = ("sagittal", "frontal", "transverse")
@@ -94,28 +94,7 @@ def plane_band(recording: Recording, events: list[GaitEvent], quantity: str, sid
 def side_force(recording: Recording, side: str, threshold_n: float = DEFAULT_THRESHOLD_N) -> tuple[np.ndarray, np.ndarray] | None:
     """(time, (n, 3) fx, fy, fz) of one foot: its own ``grf_<side>`` stream, or the unassigned plates'
     force during that foot's contacts (the contacts the vertical force is cut at)."""
-    own = recording.streams.get(f"grf_{side}")
-    if own is not None and all(own.has(c) for c in ("fx", "fy", "fz")):
-        return own.time, own.columns(["fx", "fy", "fz"])
-    plates = [p for p in _plates(recording) if p.side is None]
-    if not plates:
-        return None
-    contacts = [c for c in _contacts(recording, threshold_n, DEFAULT_MIN_STANCE_S, DEFAULT_MIN_SWING_S)
-                if c.side == side and c.plate.side is None]
-    if not contacts:
-        return None
-    base = max(plates, key=lambda p: p.time.size)
-    out = np.zeros((base.time.size, 3))
-    for c in contacts:
-        stream = recording.stream(c.plate.name)
-        if not all(stream.has(k) for k in ("fx", "fy", "fz")):
-            return None
-        lo, hi = c.plate.time[c.i_on], c.plate.time[c.i_off]
-        sel = (base.time >= lo) & (base.time <= hi)
-        xyz = np.nan_to_num(stream.columns(["fx", "fy", "fz"]))
-        for k in range(3):
-            out[sel, k] += np.interp(base.time[sel], stream.time, xyz[:, k])
-    return base.time, out
+    return side_plate_force(recording, side, ("fx", "fy", "fz"), threshold_n)
 
 
 def grf_component_bands(recording: Recording, events: list[GaitEvent], side: str,
