@@ -56,11 +56,15 @@ def _stamp(user) -> dict:
 
 
 def trial_report_html(db, trial, user) -> str:
+    from backend.services import dashboard
     from backend.services.trials import trial_document
+    from frontend.verdicts import trial_verdict
     from frontend.viewer import snapshot_html
 
     from frontend.pages import THREE_D_STREAMS
 
+    page = dashboard.trial_page_document(db, trial.id)  # the page's verdict, from the same numbers
+    verdict = trial_verdict(trial, page["related"].get("siblings"), page["bypass"])
     figs = panels.trial_figures(db, trial)
     scene, scene_error = None, "This trial has no positions to show in 3D."
     if any(s.name in THREE_D_STREAMS for s in trial.streams):
@@ -72,7 +76,7 @@ def trial_report_html(db, trial, user) -> str:
         trial=trial, doc=trial_document(db, trial), analysis=trial.analysis, figures=figs, scene_html=scene,
         scene_error=scene_error, **_plotly_args(), summary=(trial.meta or {}).get("summary") or {},
         prosthetic_side=prosthetic_side(trial), marks=panels.trial_marks(db, trial),
-        stp=panels.spatiotemporal_table(db, trial), **_stamp(user)), scene)
+        stp=panels.spatiotemporal_table(db, trial), page_verdict=verdict, **_stamp(user)), scene)
 
 
 def study_report_html(db, job, user) -> str:

@@ -1,6 +1,6 @@
 """Verdicts on the pages and the comparison's figure cache, through the real app on a real database:
-a simulated run with 26 % stance and 6.5 N/kg GRF peaks is called implausible on its page (naming both,
-and compared with the same capture's other run); the comparison page's figures show a run stored after
+a simulated run with 26 % stance and 6.5 N/kg GRF peaks is called implausible on its page and in its
+report (naming both, and compared with the same capture's other run); the comparison page's figures show a run stored after
 the first visit (the cache is keyed on the data version a new run changes); the page warmer builds the
 comparison's figures ahead of the first visit through the pages' own keys."""
 
@@ -61,6 +61,9 @@ def test_a_run_with_26_percent_stance_and_low_grf_is_called_implausible_on_its_p
     assert "Not plausible as walking" in text and "stance 26 %" in text and "6.5 N/kg" in text, text
     assert "1 other run" in text and "stance 61 %" in text, text  # the same capture's other run
     assert "number 2 of 2 (smallest: Helix3D, ANN control, 0.40 mm)" in text, text
+    report = client.get(f"/trials/{bad}/report.html")  # the downloadable report says the same
+    assert report.status_code == 200
+    assert _verdict(report.text) == (level, text)
     level, text = _verdict(client.get(f"/trials/{capture_id}").text)  # the capture, not analysed
     assert level == "unknown" and "not been analysed" in text
 

@@ -3,6 +3,8 @@ simulated trial and its streams, reproducibility, and bad input refused or faile
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from tests.conftest import upload_capture, wait_job
@@ -104,11 +106,17 @@ def test_a_study_fans_out_and_tabulates(client, users, h1_capture, worker):
     # the study page and its report show them with the stated test
     assert client.post("/api/v1/auth/login", json={"email": "viewer@test.lab", "password": "viewer-password"}
                        ).status_code == 200
+    verdicts = []
     for url in (f"/studies/{done['id']}", f"/studies/{done['id']}/report.html"):
         html = client.get(url)
         assert html.status_code == 200, url
+        verdicts.append(re.search(r'<section class="verdict-box (\w+)" id="verdict".*?</section>', html.text, re.S))
         assert "Wilcoxon signed-rank" in html.text and "Holm" in html.text and "(paper Fig. 10)" in html.text
         assert "55.0 % (RCM HDP)" in html.text and "(paper Fig. 8)" in html.text  # the paper's figure beside ours
+    # the report carries the page's verdict: the gap from the paper's reductions, judged
+    assert all(verdicts) and verdicts[0].group(1) != "unknown", verdicts
+    assert verdicts[0].group(0) == verdicts[1].group(0)
+    assert "paper" in verdicts[1].group(0)
 
 
 @pytest.mark.parametrize("params,field", [
