@@ -68,6 +68,14 @@ KNOWN_DIFFERENCES = {
         "3.5 cm drop from mid-stance to double support that a person absorbs with 15–20° of stance knee flexion: "
         "the foot is pressed into the belt at the pelvic lows and lifts off at mid-stance, so stance is 27–35 % "
         "of the cycle and the vertical GRF comes in short peaks.", RESULTS_DOC + ", items 3–4"),
+    # a low vertical GRF peak with an ordinary stance: what is measured, and that no cause specific to the
+    # run is (the locked-knee cause above explains a short stance, which such a run does not have)
+    "grf_low": (
+        "The robot drives the socket along the replayed pelvic path, so the belt's reaction is set by the "
+        "leg's compliance and its overlap with the belt, not by a person's weight: with knees and the OSL on "
+        "the realistic rig the leg carries 13–28 % of body weight in stance. No cause specific to this "
+        "prosthesis is measured.",
+        "docs/results.md, “Why the rig's figures are worse than the paper's bypass test”, item 1"),
 }
 
 
@@ -253,10 +261,14 @@ def run_verdict(summary: dict | None, *, stance_range: Iterable[float] | None = 
         headline = "Plausible walking: " + " and ".join(fine) + "."
     if fine and (bad or odd):
         points.append("Within the healthy range: " + " and ".join(fine) + ".")
-    if ("stance_low" in codes or "grf_low" in codes) and hip_prosthesis:
+    if "stance_low" in codes and hip_prosthesis:
         why, where = KNOWN_DIFFERENCES["stance"]
         points.append(f"Known cause in this simulation ({where}): {why}")
         codes.append("known_cause_locked_knee")
+    elif "grf_low" in codes:
+        why, where = KNOWN_DIFFERENCES["grf_low"]
+        points.append(f"What is measured about low GRF on the rig ({where}): {why}")
+        codes.append("grf_low_position_driven")
     if unsuitable_capture:
         points.append("It replays a capture that fails the robot's suitability rule, so its figures are not those "
                       "of a healthy input.")
@@ -351,13 +363,23 @@ def study_verdict(reductions: list[dict], paper: dict, *, runs: list[dict] | Non
     if at != speed_mps:
         points.append(f"The study has no runs at {speed_mps:g} m/s; the nearest speed, {at:g} m/s, is compared.")
     if runs:
-        implausible = sum(1 for r in runs
-                          if _stance_finding(_f(r.get("stance_percent")), None)[0] == "implausible"
-                          or _grf_finding(_f(r.get("grf_peak_n_per_kg")))[0] == "implausible")
+        stance_bad = [_stance_finding(_f(r.get("stance_percent")), None)[0] == "implausible" for r in runs]
+        grf = [_grf_finding(_f(r.get("grf_peak_n_per_kg"))) for r in runs]
+        grf_bad = [g[0] == "implausible" for g in grf]
+        implausible = sum(a or b for a, b in zip(stance_bad, grf_bad))
         if implausible:
-            why, where = KNOWN_DIFFERENCES["stance"]
-            points.append(f"{implausible} of the {len(runs)} runs are not plausible as walking (stance or vertical "
-                          f"GRF far from a healthy walk's; each run's page says which). Known cause ({where}): {why}")
+            short = sum(stance_bad)
+            grf_only = sum(g[1] == "grf_low" and not a for a, g in zip(stance_bad, grf))
+            text = (f"{implausible} of the {len(runs)} runs are not plausible as walking (stance or vertical GRF far "
+                    f"from a healthy walk's; each run's page says which).")
+            if short:
+                why, where = KNOWN_DIFFERENCES["stance"]
+                text += f" {short} with a short stance; known cause ({where}): {why}"
+            if grf_only:
+                why, where = KNOWN_DIFFERENCES["grf_low"]
+                text += (f" {grf_only} with an ordinary stance but a low vertical GRF peak; what is measured about "
+                         f"that ({where}): {why}")
+            points.append(text)
             codes.append("implausible_runs")
         else:
             points.append(f"All {len(runs)} runs are plausible as walking by stance and vertical GRF.")

@@ -96,3 +96,21 @@ def test_a_bypass_verdict_reads_each_joint_against_the_papers_testers():
     assert "above the paper's 4.0–6.1°" in v.points[1]
     assert bypass_verdict({"knee": 2.0}, {"knee": [3.1, 5.2]}).level == "good"
     assert bypass_verdict({}, None).level == "unknown"
+
+
+def test_a_low_grf_with_an_ordinary_stance_is_not_given_the_short_stance_cause():
+    # stance 57 %, vertical GRF 5.2 N/kg: the locked-knee cause explains a 27–35 % stance, not this run
+    v = run_verdict({"stance_percent": 57.0, "grf": {"peak_n_per_kg": 5.2}}, stance_range=[51.5, 76.8])
+    assert v.level == "bad" and v.codes[:1] == ["grf_low"]
+    assert not any("locked" in p for p in v.points) and "known_cause_locked_knee" not in v.codes
+    assert any("13–28 % of body weight" in p and "No cause specific" in p for p in v.points), v.points
+    assert "grf_low_position_driven" in v.codes
+    both = run_verdict({"stance_percent": 26.0, "grf": {"peak_n_per_kg": 5.2}})
+    assert "known_cause_locked_knee" in both.codes and "grf_low_position_driven" not in both.codes
+    runs = [{"stance_percent": 30.0, "grf_peak_n_per_kg": 9.0}, {"stance_percent": 57.0, "grf_peak_n_per_kg": 5.2},
+            {"stance_percent": 58.0, "grf_peak_n_per_kg": 5.0}, {"stance_percent": 60.0, "grf_peak_n_per_kg": 11.0}]
+    study = study_verdict([{"speed_mps": 1.0, "position_percent": {"x": 50.0, "y": 40.0, "z": 35.0}}], PAPER,
+                          runs=runs)
+    text = next(p for p in study.points if p.startswith("3 of the 4 runs are not plausible"))
+    assert "1 with a short stance; known cause" in text and "locked" in text
+    assert "2 with an ordinary stance but a low vertical GRF peak" in text and "13–28 %" in text
