@@ -363,12 +363,13 @@ def study_verdict(reductions: list[dict], paper: dict, *, runs: list[dict] | Non
     if at != speed_mps:
         points.append(f"The study has no runs at {speed_mps:g} m/s; the nearest speed, {at:g} m/s, is compared.")
     if runs:
-        stance_bad = [_stance_finding(_f(r.get("stance_percent")), None)[0] == "implausible" for r in runs]
+        stance = [_stance_finding(_f(r.get("stance_percent")), None) for r in runs]
+        stance_bad = [st[0] == "implausible" for st in stance]
         grf = [_grf_finding(_f(r.get("grf_peak_n_per_kg"))) for r in runs]
         grf_bad = [g[0] == "implausible" for g in grf]
         implausible = sum(a or b for a, b in zip(stance_bad, grf_bad))
         if implausible:
-            short = sum(stance_bad)
+            short = sum(st[1] == "stance_low" for st in stance)
             grf_only = sum(g[1] == "grf_low" and not a for a, g in zip(stance_bad, grf))
             text = (f"{implausible} of the {len(runs)} runs are not plausible as walking (stance or vertical GRF far "
                     f"from a healthy walk's; each run's page says which).")

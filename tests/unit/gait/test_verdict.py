@@ -108,9 +108,10 @@ def test_a_low_grf_with_an_ordinary_stance_is_not_given_the_short_stance_cause()
     both = run_verdict({"stance_percent": 26.0, "grf": {"peak_n_per_kg": 5.2}})
     assert "known_cause_locked_knee" in both.codes and "grf_low_position_driven" not in both.codes
     runs = [{"stance_percent": 30.0, "grf_peak_n_per_kg": 9.0}, {"stance_percent": 57.0, "grf_peak_n_per_kg": 5.2},
-            {"stance_percent": 58.0, "grf_peak_n_per_kg": 5.0}, {"stance_percent": 60.0, "grf_peak_n_per_kg": 11.0}]
+            {"stance_percent": 58.0, "grf_peak_n_per_kg": 5.0}, {"stance_percent": 60.0, "grf_peak_n_per_kg": 11.0},
+            {"stance_percent": 85.0, "grf_peak_n_per_kg": 11.0}]  # a long stance is not a short one
     study = study_verdict([{"speed_mps": 1.0, "position_percent": {"x": 50.0, "y": 40.0, "z": 35.0}}], PAPER,
                           runs=runs)
-    text = next(p for p in study.points if p.startswith("3 of the 4 runs are not plausible"))
+    text = next(p for p in study.points if p.startswith("4 of the 5 runs are not plausible"))
     assert "1 with a short stance; known cause" in text and "locked" in text
     assert "2 with an ordinary stance but a low vertical GRF peak" in text and "13–28 %" in text
