@@ -104,15 +104,18 @@ def side_plate_force(recording: Recording, side: str, channels: tuple[str, ...] 
         return None
     base = max(plates, key=lambda p: p.time.size)
     out = np.zeros((base.time.size, len(channels)))
+    per_plate: dict[str, tuple[np.ndarray, np.ndarray]] = {}  # a plate's (time, channels), read once
     for c in contacts:
-        stream = recording.stream(c.plate.name)
-        if not all(stream.has(k) for k in channels):
-            return None
+        if c.plate.name not in per_plate:
+            stream = recording.stream(c.plate.name)
+            if not all(stream.has(k) for k in channels):
+                return None
+            per_plate[c.plate.name] = (stream.time, np.nan_to_num(stream.columns(list(channels))))
+        t_plate, values = per_plate[c.plate.name]
         lo, hi = c.plate.time[c.i_on], c.plate.time[c.i_off]
         sel = (base.time >= lo) & (base.time <= hi)
-        values = np.nan_to_num(stream.columns(list(channels)))
         for k in range(len(channels)):
-            out[sel, k] += np.interp(base.time[sel], stream.time, values[:, k])
+            out[sel, k] += np.interp(base.time[sel], t_plate, values[:, k])
     return base.time, out
 
 
