@@ -239,7 +239,7 @@ def create_app() -> FastAPI:
     errors.install(app)
     app.include_router(system.router)
     app.include_router(system.router, prefix=API)
-    for r in (auth.router, subjects.router, trials.router, jobs.router, models.router, references.router):
+    for r in (jobs.router, auth.router, subjects.router, trials.router, models.router, references.router):
         app.include_router(r, prefix=API)
     try:
         from frontend.web import install as install_frontend

@@ -22,6 +22,7 @@ from backend.services.users import (  # noqa: F401  (re-exported: the names the 
     ROLES,
     LoginThrottle,
     NotAuthenticated,
+    TokenHolder,
     User,
     check_credentials,
     create_user,
@@ -35,6 +36,7 @@ from backend.services.users import (  # noqa: F401  (re-exported: the names the 
     session_user,
     set_password,
     start_session,
+    token_holder,
     token_state,
     user_for_token,
     verify_password,
@@ -120,13 +122,37 @@ def _user_from_bearer(db: Session, raw: str) -> User:
         raise Problem(401, exc.detail, headers={"WWW-Authenticate": "Bearer"}) from None
 
 
-def _authenticate(request: Request, db: Session, sent_csrf: str | None) -> User:
+def _bearer(request: Request) -> str | None:
+    """The bearer token a request sent (None without an Authorization header); 401 for another scheme."""
     auth = request.headers.get("authorization")
-    if auth:
-        scheme, _, raw = auth.partition(" ")
-        if scheme.lower() != "bearer" or not raw.strip():
-            raise Problem(401, "use 'Authorization: Bearer <token>'", headers={"WWW-Authenticate": "Bearer"})
-        user = _user_from_bearer(db, raw.strip())
+    if not auth:
+        return None
+    scheme, _, raw = auth.partition(" ")
+    if scheme.lower() != "bearer" or not raw.strip():
+        raise Problem(401, "use 'Authorization: Bearer <token>'", headers={"WWW-Authenticate": "Bearer"})
+    return raw.strip()
+
+
+def submitter(request: Request, db: Session, sent_csrf: str | None) -> User | TokenHolder:
+    """``_authenticate`` for the job submission: a bearer token's user is read in one Core
+    statement (``token_holder``: its id, e-mail and role, which is all a submission uses);
+    a browser session is checked as everywhere."""
+    raw = _bearer(request)
+    if raw is None:
+        return _authenticate(request, db, sent_csrf)
+    try:
+        user = token_holder(db, raw)
+    except NotAuthenticated as exc:
+        raise Problem(401, exc.detail, headers={"WWW-Authenticate": "Bearer"}) from None
+    request.state.auth = "token"
+    request.state.user = user
+    return user
+
+
+def _authenticate(request: Request, db: Session, sent_csrf: str | None) -> User:
+    raw = _bearer(request)
+    if raw is not None:
+        user = _user_from_bearer(db, raw)
         request.state.auth = "token"
         request.state.user = user
         return user

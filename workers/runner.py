@@ -69,11 +69,18 @@ def attempt_root(job_id: int, token: str) -> str:
 
 # --- submission --------------------------------------------------------------------------------
 
+_RETRY = {"max_retries": 3, "interval_start": 0.2, "interval_step": 0.5}
+
+
 def send(job_id: int, token: str, queue: str, countdown: float | None = None) -> None:
     for attempt in range(3):
         try:
+            # The queues are declared when the lab and each worker start (declare_queues), so a send
+            # does not declare its queue again; and the message's shown arguments are the job and
+            # its attempt, written here rather than by Celery's generic repr of every argument.
             app.send_task(TASK_NAME, args=[job_id, token], queue=queue, countdown=countdown,
-                          retry=True, retry_policy={"max_retries": 3, "interval_start": 0.2, "interval_step": 0.5})
+                          retry=True, retry_policy=_RETRY, declare=[], argsrepr=f"(job {job_id}, attempt {token[:8]})",
+                          kwargsrepr="{}")
             return
         except IntegrityError:
             # kombu's SQLite transport creates a queue's row on first use; two processes doing so at

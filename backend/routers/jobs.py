@@ -6,25 +6,24 @@ import asyncio
 import json
 from typing import Annotated, Literal
 
-from fastapi import APIRouter, Depends, Header, Query, Request
-from fastapi.encoders import jsonable_encoder
-from fastapi.responses import JSONResponse, StreamingResponse
+from fastapi import APIRouter, Depends, Header, Query, Request, Response
+from fastapi.responses import StreamingResponse
 
 from backend.auth import (
     SESSION_COOKIE,
     CurrentUser,
     SessionDep,
     Viewer,
-    _authenticate,
-    audit,
     client_ip,
     role_at_least,
     sent_csrf_token,
+    submitter,
 )
 from backend.errors import Problem
 from backend.routers.common import IdPath, IdQuery, LimitQ, OffsetQ, ReleasingRoute
 from backend.schemas import JobKindOut, JobOut, JobSubmit, LogOut, Page
 from backend.services import jobs as job_service
+from backend.services.common import session_factory
 from backend.services.jobs import TERMINAL
 from workers.registry import get_kind
 
@@ -50,24 +49,26 @@ async def _credentials_sent(request: Request) -> None:
              responses={200: {"description": "the job an earlier submission with this Idempotency-Key created"},
                         401: {"description": "no or bad credentials"},
                         422: {"description": "a bad parameter, named"}, 503: {"description": "broker unreachable"}})
-def submit_job(body: JobSubmit, request: Request, db: SessionDep,
+def submit_job(body: JobSubmit, request: Request,
                sent_csrf: Annotated[str | None, Depends(sent_csrf_token)],
                idempotency_key: Annotated[str | None, Header(max_length=200)] = None):
-    # One thread for the whole submission (the job's start waits on it): authentication (the
-    # token and its user in one query), the job row and its audit row in one commit, the send,
-    # the answer built from the row as committed.
-    user = _authenticate(request, db, sent_csrf)
-    try:
-        kind = get_kind(body.kind)
-    except KeyError as exc:
-        raise Problem(422, str(exc.args[0]), errors=[{"loc": ["body", "kind"], "msg": "unknown kind"}]) from None
-    if not role_at_least(user.role, kind.min_role):
-        raise Problem(403, f"{kind.name} jobs need the {kind.min_role} role or higher; you are {user.role}")
-    job, created = job_service.submit(
-        db, body.kind, body.params, user_id=user.id, idempotency_key=idempotency_key,
-        on_create=lambda j: audit(db, user, "create", "job", j.id, {"kind": j.kind}, request))
-    doc = job_service.job_document(db, job, new=created)
-    return JSONResponse(jsonable_encoder(doc), status_code=201 if created else 200)
+    # One thread for the whole submission (the job's start waits on it), with its own session:
+    # authentication (the token and its user in one query), the job row and its audit row in one
+    # commit, the send, the answer built from the row as committed.
+    with session_factory()() as db:
+        user = submitter(request, db, sent_csrf)
+        try:
+            kind = get_kind(body.kind)
+        except KeyError as exc:
+            raise Problem(422, str(exc.args[0]), errors=[{"loc": ["body", "kind"], "msg": "unknown kind"}]) from None
+        if not role_at_least(user.role, kind.min_role):
+            raise Problem(403, f"{kind.name} jobs need the {kind.min_role} role or higher; you are {user.role}")
+        job, created = job_service.submit(db, body.kind, body.params, user_id=user.id,
+                                          idempotency_key=idempotency_key, audit_by=user, ip=client_ip(request))
+        doc = job_service.job_document(db, job, new=created)
+    # serialised as every other job document is (through JobOut: UTC times end in "Z")
+    return Response(JobOut.model_validate(doc).model_dump_json(), status_code=201 if created else 200,
+                    media_type="application/json")
 
 
 @router.get("/jobs", response_model=Page[JobOut], summary="List jobs, newest first")
@@ -118,7 +119,7 @@ async def job_events(job_id: IdPath, request: Request, _u: Viewer,
             state = (doc["status"], doc["progress"]["fraction"], doc["progress"]["message"])
             if state != last:
                 last = state
-                yield f"event: progress\ndata: {json.dumps(jsonable_encoder(doc))}\n\n"
+                yield f"event: progress\ndata: {JobOut.model_validate(doc).model_dump_json()}\n\n"
             if doc["status"] in TERMINAL:
                 yield f"event: end\ndata: {json.dumps({'status': doc['status']})}\n\n"
                 return

@@ -13,7 +13,7 @@ import uuid
 from collections.abc import Callable
 from typing import Any
 
-from sqlalchemy import and_, case, func, or_, select, update
+from sqlalchemy import and_, bindparam, case, func, or_, select, update
 
 from backend.db.models import TERMINAL, Job, JobLog, WorkerNode, utcnow
 from backend.db.session import session_scope
@@ -27,18 +27,24 @@ class AttemptLost(Exception):
 
 # --- one attempt ---------------------------------------------------------------------------------
 
+# Built once: a job's start waits on this statement, and building it costs more than running it.
+_CLAIM = (
+    update(Job)
+    .where(Job.id == bindparam("job_id"), Job.attempt_token == bindparam("token"),
+           Job.status.in_(("queued", "running")), Job.cancel_requested.is_(False))
+    .where((Job.status == "queued") | (Job.phase == "collect"))
+    .values(status="running", started_at=func.coalesce(Job.started_at, bindparam("now", type_=Job.started_at.type)),
+            heartbeat_at=bindparam("now", type_=Job.heartbeat_at.type),
+            attempts=Job.attempts + case((Job.phase == "collect", 0), else_=1), worker=bindparam("worker"),
+            error_reason=None, error_detail=None, reserved_by=None, not_before=None)
+    .execution_options(synchronize_session=False)  # a fresh session: no loaded rows to update
+)
+
+
 def claim(job_id: int, token: str, worker: str) -> Job | None:
     """Take a queued job (or a parent re-queued to collect) for this attempt; the row, detached."""
     with session_scope() as db:
-        res = db.execute(
-            update(Job)
-            .where(Job.id == job_id, Job.attempt_token == token, Job.status.in_(("queued", "running")),
-                   Job.cancel_requested.is_(False))
-            .where((Job.status == "queued") | (Job.phase == "collect"))
-            .values(status="running", started_at=func.coalesce(Job.started_at, utcnow()), heartbeat_at=utcnow(),
-                    attempts=Job.attempts + case((Job.phase == "collect", 0), else_=1), worker=worker,
-                    error_reason=None, error_detail=None, reserved_by=None, not_before=None)
-        )
+        res = db.execute(_CLAIM, {"job_id": job_id, "token": token, "worker": worker, "now": utcnow()})
         if res.rowcount != 1:
             return None
         job = db.get(Job, job_id)

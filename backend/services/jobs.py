@@ -3,16 +3,16 @@
 from __future__ import annotations
 
 import uuid
-from collections.abc import Callable, Iterable
+from collections.abc import Iterable
 from typing import Any
 
 from pydantic import ValidationError
-from sqlalchemy import func, select, update
+from sqlalchemy import bindparam, func, select, update
 from sqlalchemy import inspect as sa_inspect
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
-from backend.db.models import TERMINAL, Job, JobLog, utcnow
+from backend.db.models import TERMINAL, AuditEvent, Job, JobLog, utcnow
 from backend.db.session import session_scope
 from backend.services.common import page
 from backend.services.errors import (
@@ -23,7 +23,7 @@ from backend.services.errors import (
     Unavailable,
     scrub_paths,
 )
-from backend.services.users import record, role_at_least
+from backend.services.users import audit_values, record, role_at_least
 from backend.settings import get_settings
 from workers.registry import KINDS, get_kind
 
@@ -51,52 +51,80 @@ def create_job(db: Session, kind_name: str, params: dict[str, Any] | None, *, us
     kind, model = validate_params(kind_name, params)
     if kind.check is not None:
         kind.check(db, model)
-    # The first attempt's token is set here, so sending needs no second write.
-    job = Job(kind=kind.name, queue=kind.queue, params=model.model_dump(mode="json"), status="queued",
-              submitted_by=user_id, parent_id=parent_id, idempotency_key=idempotency_key, child_key=child_key,
-              max_attempts=get_settings().job_max_attempts, attempt_token=uuid.uuid4().hex, enqueued_at=utcnow())
+    job = Job(**_new_row(kind, model, user_id, parent_id=parent_id, idempotency_key=idempotency_key,
+                         child_key=child_key))
     db.add(job)
     db.flush()
     return job
 
 
+def _new_row(kind, model, user_id: int | None, *, parent_id: int | None = None, idempotency_key: str | None = None,
+             child_key: str | None = None) -> dict[str, Any]:
+    """A new job's columns (all but its id, and its result, left NULL): queued, with its first
+    attempt's token already set (so sending it needs no second write)."""
+    now = utcnow()
+    return dict(kind=kind.name, queue=kind.queue, params=model.model_dump(mode="json"), status="queued",
+                progress_fraction=0.0, progress_message="", attempts=0, max_attempts=get_settings().job_max_attempts,
+                attempt_token=uuid.uuid4().hex, worker="", heartbeat_at=None, cancel_requested=False, created_at=now,
+                enqueued_at=now, started_at=None, finished_at=None, error_reason=None, error_detail=None,
+                parent_id=parent_id, submitted_by=user_id, idempotency_key=idempotency_key, log_lines=0, phase="",
+                reserved_by=None, not_before=None, child_key=child_key)
+
+
+# The submission's statements, built once: building a statement costs more than running it on
+# SQLite (≈ 0.1 ms each), and a job's start waits on all of them. Core, on the session's own
+# connection and transaction: the ORM's unit of work is not needed to write two rows.
+_JOBS = Job.__table__
+_AUDIT = AuditEvent.__table__
+_BY_KEY = select(Job).where(Job.submitted_by == bindparam("user_id"), Job.idempotency_key == bindparam("key"))
+_WAITING = (select(func.count()).select_from(_JOBS)
+            .where(_JOBS.c.submitted_by == bindparam("user_id"), _JOBS.c.status == "queued",
+                   _JOBS.c.parent_id.is_(None)))
+_INSERT_JOB = _JOBS.insert()
+_INSERT_AUDIT = _AUDIT.insert()
+
+
 def submit(db: Session, kind_name: str, params: dict[str, Any] | None, *, user_id: int | None,
-           idempotency_key: str | None = None,
-           on_create: Callable[[Job], None] | None = None) -> tuple[Job, bool]:
+           idempotency_key: str | None = None, audit_by: Any = None, ip: str = "") -> tuple[Job, bool]:
     """Validate, store and enqueue a job. Returns (job, created); a repeated key returns the old job.
 
-    ``on_create(job)`` runs before the one commit that stores the job (an audit row, say), so the
-    submission costs a single write before its message is sent."""
+    The job row, and with ``audit_by`` (the submitting user) its audit row, are written in one
+    commit before the message is sent. The job returned is the row as committed."""
     from workers.runner import send
 
     if idempotency_key:
-        existing = db.scalar(select(Job).where(Job.submitted_by == user_id, Job.idempotency_key == idempotency_key))
+        existing = db.scalars(_BY_KEY, {"user_id": user_id, "key": idempotency_key}).first()
         if existing is not None:
             return _same_request(existing, kind_name, params), False
+    kind, model = validate_params(kind_name, params)
+    if kind.check is not None:
+        kind.check(db, model)
+    conn = db.connection()
     if user_id is not None:
-        _within_queue_limit(db, user_id)
+        _within_queue_limit(conn, user_id)
+    row = _new_row(kind, model, user_id, idempotency_key=idempotency_key)
     try:
-        job = create_job(db, kind_name, params, user_id=user_id, idempotency_key=idempotency_key)
-        if on_create is not None:
-            on_create(job)
+        row["id"] = conn.execute(_INSERT_JOB, row).inserted_primary_key[0]
+        if audit_by is not None:
+            conn.execute(_INSERT_AUDIT, audit_values(audit_by, "create", "job", row["id"], {"kind": kind.name}, ip))
         db.commit()
     except IntegrityError:
         db.rollback()
-        existing = db.scalar(select(Job).where(Job.submitted_by == user_id, Job.idempotency_key == idempotency_key))
-        if existing is None:
+        existing = db.scalars(_BY_KEY, {"user_id": user_id, "key": idempotency_key}).first()
+        if existing is None or not idempotency_key:
             raise
         return _same_request(existing, kind_name, params), False
     try:
-        send(job.id, job.attempt_token, job.queue)
+        send(row["id"], row["attempt_token"], row["queue"])
     except Exception as exc:  # broker unreachable: the job must not look accepted
-        db.execute(update(Job).where(Job.id == job.id).values(
+        db.execute(update(Job).where(Job.id == row["id"]).values(
             status="failed", finished_at=utcnow(), error_reason=f"the job broker is unreachable: {exc}"))
         db.commit()
-        raise Unavailable(f"the job broker is unreachable; job {job.id} was not queued ({exc})",
-                          retry_after_s=10, job_id=job.id) from exc
-    # The row as committed: queued, no children yet (a worker may already be running it; the
-    # answer describes the submission, and GET /jobs/{id} the moment after).
-    return job, True
+        raise Unavailable(f"the job broker is unreachable; job {row['id']} was not queued ({exc})",
+                          retry_after_s=10, job_id=row["id"]) from exc
+    # The row as committed, not in the session: queued, no children yet (a worker may already be
+    # running it; the answer describes the submission, and GET /jobs/{id} the moment after).
+    return Job(**row), True
 
 
 def _same_request(existing: Job, kind_name: str, params: dict[str, Any] | None) -> Job:
@@ -110,11 +138,10 @@ def _same_request(existing: Job, kind_name: str, params: dict[str, Any] | None) 
     return existing
 
 
-def _within_queue_limit(db: Session, user_id: int) -> None:
+def _within_queue_limit(conn, user_id: int) -> None:
     """Each user may have at most ``GSE_MAX_QUEUED_JOBS_PER_USER`` jobs waiting (429 past it)."""
     limit = get_settings().max_queued_jobs_per_user
-    waiting = db.scalar(select(func.count()).select_from(Job).where(
-        Job.submitted_by == user_id, Job.status == "queued", Job.parent_id.is_(None))) or 0
+    waiting = conn.execute(_WAITING, {"user_id": user_id}).scalar() or 0
     if waiting >= limit:
         raise TooManyQueued(f"you already have {waiting} jobs waiting (at most {limit}); wait for some to start "
                             "or cancel some", retry_after_s=30)

@@ -21,11 +21,11 @@ import secrets
 import threading
 import time
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 from argon2 import PasswordHasher
 from argon2.exceptions import InvalidHashError, VerificationError, VerifyMismatchError
-from sqlalchemy import func, select
+from sqlalchemy import bindparam, func, select
 from sqlalchemy.orm import Session, selectinload
 
 from backend.db.models import ROLES, ApiToken, AuditEvent, User, WebSession, utcnow
@@ -82,9 +82,16 @@ def record(db: Session, user: User | None, action: str, entity: str = "", entity
            detail: dict[str, Any] | None = None, ip: str = "", actor: str | None = None) -> None:
     """Add an audit row (the caller's transaction commits it). ``actor`` defaults to the user's
     e-mail, or "system" without one."""
-    db.add(AuditEvent(user_id=user.id if user else None,
-                      actor=actor if actor is not None else (user.email if user else "system"),
-                      action=action, entity=entity, entity_id=str(entity_id), detail=detail or {}, ip=ip))
+    db.add(AuditEvent(**audit_values(user, action, entity, entity_id, detail, ip, actor)))
+
+
+def audit_values(user: Any, action: str, entity: str = "", entity_id: Any = "", detail: dict[str, Any] | None = None,
+                 ip: str = "", actor: str | None = None) -> dict[str, Any]:
+    """An audit row's columns (``record`` adds it; the job submission inserts it with Core).
+    ``user``: anything with ``id`` and ``email`` (a ``User`` or a ``TokenHolder``), or None."""
+    return dict(at=utcnow(), user_id=user.id if user else None,
+                actor=actor if actor is not None else (user.email if user else "system"),
+                action=action, entity=entity, entity_id=str(entity_id), detail=detail or {}, ip=ip)
 
 
 def list_audit(db: Session, limit: int, offset: int, action: str | None = None,
@@ -342,9 +349,13 @@ def issue_token(db: Session, user: User, name: str = "", expires_days: float | N
 
 
 def token_state(tok: ApiToken) -> str:
-    if tok.revoked_at is not None:
+    return _token_state(tok.revoked_at, tok.expires_at)
+
+
+def _token_state(revoked_at: dt.datetime | None, expires_at: dt.datetime | None) -> str:
+    if revoked_at is not None:
         return "revoked"
-    if tok.expires_at is not None and tok.expires_at <= utcnow():
+    if expires_at is not None and expires_at <= utcnow():
         return "expired"
     return "active"
 
@@ -402,24 +413,70 @@ def revoke_token_by_id(db: Session, token_id: int) -> bool:
     return True
 
 
+_TOKEN_AND_USER = (select(ApiToken, User).join(User, User.id == ApiToken.user_id)
+                   .where(ApiToken.token_hash == bindparam("token_hash")))
+
+
 def user_for_token(db: Session, raw: str) -> User:
     """The active user a bearer token belongs to, or ``NotAuthenticated`` saying why not."""
-    # one query for the token and its user (every scripted request pays for it)
-    row = db.execute(select(ApiToken, User).join(User, User.id == ApiToken.user_id)
-                     .where(ApiToken.token_hash == _sha256(raw))).first()
+    # one query for the token and its user, built once (every scripted request pays for it)
+    row = db.execute(_TOKEN_AND_USER, {"token_hash": _sha256(raw)}).first()
     if row is None:
         raise NotAuthenticated("the bearer token is not valid")
     tok, user = row
-    state = token_state(tok)
-    if state != "active":
-        raise NotAuthenticated(f"the bearer token is {state}")
-    if not user.active:
-        raise NotAuthenticated("the token's user is disabled")
+    _refuse_unless_usable(tok.revoked_at, tok.expires_at, user.active)
     now = utcnow()
-    if tok.last_used_at is None or (now - tok.last_used_at).total_seconds() > 60:
+    if _use_worth_noting(tok.last_used_at, now):
         tok.last_used_at = now
         db.commit()
     return user
+
+
+class TokenHolder(NamedTuple):
+    """A bearer token's user as a job submission needs it, read without the ORM."""
+
+    id: int
+    email: str
+    role: str
+
+
+_TOKENS = ApiToken.__table__
+_USERS = User.__table__
+_TOKEN_HOLDER = (select(_TOKENS.c.id, _TOKENS.c.revoked_at, _TOKENS.c.expires_at, _TOKENS.c.last_used_at,
+                        _USERS.c.id, _USERS.c.email, _USERS.c.role, _USERS.c.active)
+                 .join(_USERS, _USERS.c.id == _TOKENS.c.user_id)
+                 .where(_TOKENS.c.token_hash == bindparam("token_hash")))
+_TOKEN_USED = _TOKENS.update().where(_TOKENS.c.id == bindparam("token_id")).values(last_used_at=bindparam("now"))
+
+
+def token_holder(db: Session, raw: str) -> TokenHolder:
+    """``user_for_token`` in one Core statement on the session's connection: the same checks and
+    refusals, and the token's last use noted the same way, for the job submission (whose start
+    waits on it: ≈ 0.15 ms less than loading the two ORM objects)."""
+    conn = db.connection()
+    row = conn.execute(_TOKEN_HOLDER, {"token_hash": _sha256(raw)}).first()
+    if row is None:
+        raise NotAuthenticated("the bearer token is not valid")
+    token_id, revoked_at, expires_at, last_used_at, user_id, email, role, active = row
+    _refuse_unless_usable(revoked_at, expires_at, active)
+    now = utcnow()
+    if _use_worth_noting(last_used_at, now):
+        conn.execute(_TOKEN_USED, {"token_id": token_id, "now": now})
+        db.commit()
+    return TokenHolder(user_id, email, role)
+
+
+def _refuse_unless_usable(revoked_at: dt.datetime | None, expires_at: dt.datetime | None, active: bool) -> None:
+    state = _token_state(revoked_at, expires_at)
+    if state != "active":
+        raise NotAuthenticated(f"the bearer token is {state}")
+    if not active:
+        raise NotAuthenticated("the token's user is disabled")
+
+
+def _use_worth_noting(last_used_at: dt.datetime | None, now: dt.datetime) -> bool:
+    """A token's last use is written at most once a minute (not a write per request)."""
+    return last_used_at is None or (now - last_used_at).total_seconds() > 60
 
 
 # --- browser sessions -----------------------------------------------------------------------------
