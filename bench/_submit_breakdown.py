@@ -5,7 +5,8 @@ lab's own app) with timers around each phase of POST /jobs, a real worker proces
 
 Phases, median and p95 in ms (the same loop as bench_jobs: submit a noop, wait for it to start):
 arrival → authentication starts (routing, dependency set-up, thread hop), authentication (token and
-user), → endpoint starts (thread hop), job row built and validated, audit row, the commit, the send,
+user), → the submission starts, the parameters validated, the queue limit, the job and audit rows,
+the commit, the send,
 the answer document, → response sent (validation, serialisation, thread hop), and, on the other
 side, send → the worker's claim (broker, worker pick-up, claim write; the row's started_at).
 Timers wrap functions by module attribute, so they add a few microseconds per phase.
@@ -60,11 +61,10 @@ def main() -> None:
             import workers.runner as runner
             from backend.app import create_app
 
-            timed(auth, "_authenticate", "auth")
-            if hasattr(jobs_router, "_authenticate"):  # the endpoint authenticates in its own thread
-                jobs_router._authenticate = auth._authenticate
-            timed(job_service, "create_job", "create")
-            timed(jobs_router, "audit", "audit")
+            timed(auth, "submitter", "auth")
+            jobs_router.submitter = auth.submitter  # the endpoint authenticates in its own thread
+            timed(job_service, "validate_params", "validate")
+            timed(job_service, "_within_queue_limit", "limit")
             timed(runner, "send", "send")
             timed(job_service, "job_document", "doc")
             timed(job_service, "submit", "submit")
@@ -75,7 +75,7 @@ def main() -> None:
                 try:
                     return commit(self)
                 finally:
-                    if "create.1" in MARKS and "commit.0" not in MARKS:
+                    if "limit.1" in MARKS and "commit.0" not in MARKS:
                         MARKS["commit.0"], MARKS["commit.1"] = t0, time.time()
 
             Session.commit = timed_commit
@@ -123,10 +123,10 @@ def main() -> None:
                     "client → arrival": m["arrive"] - sent,
                     "arrival → auth": m["auth.0"] - m["arrive"],
                     "authentication": m["auth.1"] - m["auth.0"],
-                    "auth → endpoint": m["submit.0"] - m["auth.1"],
-                    "idempotency/validate": m["create.0"] - m["submit.0"],
-                    "job row (validate, insert, flush)": m["create.1"] - m["create.0"],
-                    "audit row": m["audit.1"] - m["audit.0"],
+                    "auth → submission": m["submit.0"] - m["auth.1"],
+                    "parameters validated": m["validate.1"] - m["submit.0"],
+                    "queue limit": m["limit.1"] - m["limit.0"],
+                    "job and audit rows": m["commit.0"] - m["limit.1"],
                     "commit": m["commit.1"] - m["commit.0"],
                     "send": m["send.1"] - m["send.0"],
                     "answer document": m["doc.1"] - m["doc.0"],

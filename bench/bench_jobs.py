@@ -3,12 +3,13 @@
 * submit→start latency of a tiny job (POST /jobs until the worker has claimed its row), median
   and p95, against a bare Celery no-op round trip on the same broker — send until the sender has
   the no-op's result, through a result backend on the same store (target p95 ratio ≤ 2, later
-  ≤ 1.2) — and, stricter, against the bare no-op's one-way send→start;
+  ≤ 1.2) — and, stricter, against the bare no-op's one-way send→start; the bare worker runs
+  beside the lab's and the samples are taken in turn;
 * throughput of 200 tiny jobs through the API and one worker with two processes;
 * the 18-run study (3 HDPs × 0.5/1.0/1.2 m/s × 2 controllers, H1) with one worker process
   against two: the speed-up (target ≥ 1.7, later ≥ 1.9).
 
-    python bench/bench_jobs.py [--brokers sqlite,redis] [--n 40] [--study-duration 10]
+    python bench/bench_jobs.py [--brokers sqlite,redis] [--n 100] [--study-duration 10]
 """
 
 from __future__ import annotations
@@ -35,71 +36,90 @@ def p95(xs):
     return xs[min(len(xs) - 1, int(round(0.95 * (len(xs) - 1))))]
 
 
-def bare_latencies(broker_url: str, backend_url: str, n: int, tmp: Path) -> tuple[list[float], list[float]]:
-    """Bare Celery on the same broker: send→start of a no-op (one way), and the round trip of a
-    no-op whose result comes back through a result backend (send until the sender has it)."""
-    out = tmp / "bare-out"
-    out.mkdir(exist_ok=True)
-    env = {**os.environ, "BARE_BROKER_URL": broker_url, "BARE_BACKEND_URL": backend_url, "BARE_OUT": str(out),
-           "PYTHONPATH": str(ROOT)}
-    log = open(tmp / "bare-worker.log", "wb")
-    worker = subprocess.Popen([sys.executable, "-m", "celery", "-A", "bench._bare_celery", "worker", "-Q", "bare",
-                               "-c", "1", "--prefetch-multiplier", "1", "--without-gossip", "--without-mingle",
-                               "-l", "info"], cwd=ROOT, env=env, stdout=log, stderr=subprocess.STDOUT,
-                              start_new_session=True)
-    try:
+class BareCelery:
+    """Bare Celery on the same broker, its worker beside the lab's: send→start of a no-op (one
+    way), and the round trip of a no-op whose result comes back through a result backend (send
+    until the sender has it)."""
+
+    def __init__(self, broker_url: str, backend_url: str, tmp: Path):
+        self.out = tmp / "bare-out"
+        self.out.mkdir(exist_ok=True)
+        env = {**os.environ, "BARE_BROKER_URL": broker_url, "BARE_BACKEND_URL": backend_url,
+               "BARE_OUT": str(self.out), "PYTHONPATH": str(ROOT)}
+        log_path = tmp / "bare-worker.log"
+        self.worker = subprocess.Popen(
+            [sys.executable, "-m", "celery", "-A", "bench._bare_celery", "worker", "-Q", "bare", "-c", "1",
+             "--prefetch-multiplier", "1", "--without-gossip", "--without-mingle", "-l", "info"],
+            cwd=ROOT, env=env, stdout=open(log_path, "wb"), stderr=subprocess.STDOUT, start_new_session=True)
         deadline = time.monotonic() + 60
-        while " ready." not in (tmp / "bare-worker.log").read_text(errors="replace"):
-            assert time.monotonic() < deadline and worker.poll() is None, "bare worker did not start"
+        while " ready." not in log_path.read_text(errors="replace"):
+            if time.monotonic() > deadline or self.worker.poll() is not None:
+                self.close()
+                raise RuntimeError("bare worker did not start")
             time.sleep(0.1)
         from bench._bare_celery import make_app
 
-        sender = make_app(broker_url, backend_url)
-        lat, rtt = [], []
-        for i in range(n + 3):
-            key = uuid.uuid4().hex
-            sent = time.time()
-            sender.send_task("bare.noop", args=[key], queue="bare")
-            path = out / key
-            while not path.exists() or not path.read_text():
-                time.sleep(0.002)
-            if i >= 3:  # warm-up
-                lat.append(float(path.read_text()) - sent)
-        for i in range(n + 3):
-            key = uuid.uuid4().hex
-            t0 = time.perf_counter()
-            got = sender.send_task("bare.echo", args=[key], queue="bare").get(timeout=60, interval=0.002)
-            if i >= 3:
-                rtt.append(time.perf_counter() - t0)
-            assert got == key
-        sender.close()
-        return lat, rtt
-    finally:
-        os.killpg(worker.pid, 15)
-        worker.wait(timeout=30)
+        self.sender = make_app(broker_url, backend_url)
 
-
-def lab_latencies(lab: BenchLab, n: int, api_share: list[float] | None = None) -> list[float]:
-    """The worker stamps ``started_at`` when it claims the row, so how often this loop looks does
-    not change the figure; looking every 25 ms keeps the observer from loading the two cores the
-    API and the worker share (the bare side's observer reads a local file)."""
-    lat = []
-    for i in range(n + 3):
+    def one_way(self) -> float:
+        key = uuid.uuid4().hex
         sent = time.time()
-        job = lab.client.submit("noop")
-        answered = time.time()
-        while True:
-            d = lab.client.job(job.id).data
-            if d["started_at"]:
-                break
-            time.sleep(0.025)
-        started = dt.datetime.fromisoformat(d["started_at"].replace("Z", "+00:00")).timestamp()
-        if i >= 3:
-            lat.append(started - sent)
-            if api_share is not None:
-                api_share.append(answered - sent)
-        job.wait(timeout=60, poll_s=0.025)
-    return lat
+        self.sender.send_task("bare.noop", args=[key], queue="bare")
+        path = self.out / key
+        while not path.exists() or not path.read_text():
+            time.sleep(0.002)
+        return float(path.read_text()) - sent
+
+    def round_trip(self) -> float:
+        key = uuid.uuid4().hex
+        t0 = time.perf_counter()
+        got = self.sender.send_task("bare.echo", args=[key], queue="bare").get(timeout=60, interval=0.002)
+        took = time.perf_counter() - t0
+        assert got == key
+        return took
+
+    def close(self) -> None:
+        if getattr(self, "sender", None) is not None:
+            self.sender.close()
+        os.killpg(self.worker.pid, 15)
+        self.worker.wait(timeout=30)
+
+
+def lab_latency(lab: BenchLab) -> tuple[float, float]:
+    """One noop job: (submit→start, the POST's own round trip). The worker stamps ``started_at``
+    when it claims the row, so how often this loop looks does not change the figure; looking
+    every 25 ms keeps the observer from loading the two cores the API and the worker share (the
+    bare side's observer reads a local file)."""
+    sent = time.time()
+    job = lab.client.submit("noop")
+    answered = time.time()
+    while True:
+        d = lab.client.job(job.id).data
+        if d["started_at"]:
+            break
+        time.sleep(0.025)
+    started = dt.datetime.fromisoformat(d["started_at"].replace("Z", "+00:00")).timestamp()
+    job.wait(timeout=60, poll_s=0.025)
+    return started - sent, answered - sent
+
+
+def interleaved_latencies(lab: BenchLab, bare: BareCelery, n: int) -> dict[str, list[float]]:
+    """The lab's and the bare figures taken in turn, sample by sample (the order rotating), so a
+    machine that slows down or speeds up during the run moves both sides alike."""
+    out: dict[str, list[float]] = {"ours": [], "post": [], "bare": [], "bare_rtt": []}
+
+    def ours():
+        lat, post = lab_latency(lab)
+        return {"ours": lat, "post": post}
+
+    steps = [ours, lambda: {"bare": bare.one_way()}, lambda: {"bare_rtt": bare.round_trip()}]
+    for i in range(n + 3):
+        for k in range(3):
+            got = steps[(i + k) % 3]()
+            if i >= 3:  # warm-up
+                for key, v in got.items():
+                    out[key].append(v)
+    return out
 
 
 def throughput(lab: BenchLab, n: int = 200) -> float:
@@ -150,7 +170,7 @@ def study_timeline(lab: BenchLab, parent_id: int, wall: float) -> str:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--brokers", default="sqlite,redis")
-    ap.add_argument("--n", type=int, default=40, help="latency samples per side")
+    ap.add_argument("--n", type=int, default=100, help="latency samples per side (a p95 of fewer is its 2nd largest)")
     ap.add_argument("--jobs", type=int, default=200)
     ap.add_argument("--study-duration", type=float, default=25.0, help="simulated s per run (the study default)")
     ap.add_argument("--no-study", action="store_true")
@@ -163,18 +183,22 @@ def main() -> None:
             with BenchLab(broker=broker, servers=servers) as lab:
                 lab.start_api()
                 worker = lab.start_worker(concurrency=1)
-                post = []
-                ours = lab_latencies(lab, args.n, post)
-                lab.stop(worker)
                 broker_url = lab.env.get("GSE_BROKER_URL") or f"sqla+sqlite:///{lab.data / 'bare-broker.db'}"
                 backend_url = f"db+sqlite:///{lab.data / 'bare-results.db'}"
                 if broker == "redis":
                     broker_url = broker_url.rsplit("/", 1)[0] + "/15"
                     backend_url = broker_url
-                bare, bare_rtt = bare_latencies(broker_url, backend_url, args.n, lab.tmp)
+                bare_celery = BareCelery(broker_url, backend_url, lab.tmp)
+                try:
+                    got = interleaved_latencies(lab, bare_celery, args.n)
+                finally:
+                    bare_celery.close()
+                lab.stop(worker)
+                ours, post, bare, bare_rtt = got["ours"], got["post"], got["bare"], got["bare_rtt"]
                 ms = lambda xs: f"median {1e3 * statistics.median(xs):.1f} ms, p95 {1e3 * p95(xs):.1f} ms"  # noqa: E731
-                print(f"[{broker}] submit→start: ours {ms(ours)}; bare Celery send→start {ms(bare)}, "
-                      f"round trip with result {ms(bare_rtt)}; our POST /jobs round trip {ms(post)}")
+                print(f"[{broker}] submit→start ({args.n} samples a side, in turn): ours {ms(ours)}; bare Celery "
+                      f"send→start {ms(bare)}, round trip with result {ms(bare_rtt)}; our POST /jobs round trip "
+                      f"{ms(post)}")
                 report(f"jobs.{broker}.submit_start_p95_ratio", p95(ours) / p95(bare_rtt), target=2.0, later=1.2,
                        detail=f"p95 ours {1e3 * p95(ours):.1f} ms / bare Celery no-op round trip (send until the "
                               f"sender has its result) {1e3 * p95(bare_rtt):.1f} ms")
