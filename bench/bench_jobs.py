@@ -7,7 +7,8 @@
   beside the lab's and the samples are taken in turn;
 * throughput of 200 tiny jobs through the API and one worker with two processes;
 * the 18-run study (3 HDPs × 0.5/1.0/1.2 m/s × 2 controllers, H1) with one worker process
-  against two: the speed-up (target ≥ 1.7, later ≥ 1.9).
+  against two, run four times in the order 1, 2, 2, 1: the speed-up of the summed walls (target
+  ≥ 1.7, later ≥ 1.9).
 
     python bench/bench_jobs.py [--brokers sqlite,redis] [--n 100] [--study-duration 10]
 """
@@ -220,20 +221,25 @@ def main() -> None:
                 write_c3d(synth_walk(demo_subject("H1"), 1.0, 30.0, seed=4), cap)
                 sid = lab.client.subject_by_code("H1")["id"]
                 lab.client.upload_trial(sid, [cap], speed_mps=1.0)
-                walls = {}
-                for procs in (1, 2):
+                # 1, 2, 2, 1 processes: a machine that speeds up or slows down steadily during the
+                # four studies moves both sums alike
+                walls: dict[int, list[float]] = {1: [], 2: []}
+                for procs in (1, 2, 2, 1):
                     worker = lab.start_worker(concurrency=procs)
                     # warm every pool process (each loads the compiled simulation kernels once)
                     warm = [lab.client.submit("simulate", subject="H1", duration_s=8, seed=99) for _ in range(procs)]
                     for w in warm:
                         w.wait(timeout=300)
-                    walls[procs] = study_wall(lab, args.study_duration)
+                    walls[procs].append(study_wall(lab, args.study_duration))
                     lab.stop(worker)
-                speedup = walls[1] / walls[2]
-                print(f"[{broker}] 18-run study: {walls[1]:.1f} s with 1 process, {walls[2]:.1f} s with 2: "
+                one, two = sum(walls[1]), sum(walls[2])
+                speedup = one / two
+                each = lambda xs: " and ".join(f"{x:.1f}" for x in xs)  # noqa: E731
+                print(f"[{broker}] 18-run study: {each(walls[1])} s with 1 process, {each(walls[2])} s with 2: "
                       f"speed-up {speedup:.2f}")
                 report(f"jobs.{broker}.study_speedup_2_vs_1", speedup, target=1.7, later=1.9, better="higher",
-                       detail=f"{walls[1]:.1f} s / {walls[2]:.1f} s, {args.study_duration:g} s simulated per run")
+                       detail=f"({each(walls[1])}) s / ({each(walls[2])}) s in the order 1, 2, 2, 1 processes, "
+                              f"{args.study_duration:g} s simulated per run")
     finally:
         servers.stop()
 
