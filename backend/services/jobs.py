@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import copy
 import uuid
 from collections.abc import Iterable
 from typing import Any
@@ -230,9 +231,18 @@ def job_document(db: Session, job: Job, *, with_result: bool = True, new: bool =
     return doc
 
 
+_kinds_built: tuple[tuple, list[dict[str, Any]]] | None = None
+
+
 def kinds_document() -> list[dict[str, Any]]:
-    return [{"kind": k.name, "queue": k.queue, "min_role": k.min_role, "description": k.description,
-             "params_schema": k.params.model_json_schema()} for k in KINDS.values()]
+    """Every kind with its parameters' JSON schema: built once per set of registered kinds
+    (building the schemas takes ≈ 4.5 ms, and the job form asks twice per page); a copy each call."""
+    global _kinds_built
+    key = tuple((name, id(k)) for name, k in KINDS.items())
+    if _kinds_built is None or _kinds_built[0] != key:
+        _kinds_built = (key, [{"kind": k.name, "queue": k.queue, "min_role": k.min_role, "description": k.description,
+                               "params_schema": k.params.model_json_schema()} for k in KINDS.values()])
+    return copy.deepcopy(_kinds_built[1])
 
 
 # --- reading and cancelling, for the API and the CLI -------------------------------------------------

@@ -117,3 +117,30 @@ def test_a_submission_notes_the_token_s_last_use_once_a_minute(client, users):
     assert client.post("/api/v1/jobs", json=NOOP, headers=users.h("admin")).status_code == 201
     with session_scope() as db:
         assert db.scalar(select(ApiToken.last_used_at).where(by_hash)) == noted
+
+
+def test_the_kinds_document_follows_the_registry_and_is_a_copy(client, users):
+    from pydantic import BaseModel
+
+    from backend.services.jobs import kinds_document
+    from workers.registry import KINDS, JobKind, register
+
+    listed = client.get("/api/v1/jobs/kinds", headers=users.h("viewer")).json()
+    assert [k["kind"] for k in listed] == list(KINDS)
+    assert listed[0]["params_schema"] == KINDS[listed[0]["kind"]].params.model_json_schema()
+    first = kinds_document()
+    first[0]["params_schema"]["title"] = "changed by a caller"
+    assert kinds_document()[0]["params_schema"] == KINDS[first[0]["kind"]].params.model_json_schema()
+
+    class Extra(BaseModel):
+        depth_mm: float = 1.0
+
+    register(JobKind(name="extra-test-kind", params=Extra, runner="workers.kinds.noop:run", queue="short",
+                     min_role="admin", description="registered by a test"))
+    try:
+        again = client.get("/api/v1/jobs/kinds", headers=users.h("viewer")).json()
+        assert again[-1]["kind"] == "extra-test-kind"
+        assert again[-1]["params_schema"]["properties"]["depth_mm"]["default"] == 1.0
+    finally:
+        KINDS.pop("extra-test-kind")
+    assert [k["kind"] for k in kinds_document()] == [k["kind"] for k in listed]
