@@ -10,6 +10,7 @@ from typing import Any
 from pydantic import ValidationError
 from sqlalchemy import bindparam, func, select, update
 from sqlalchemy import inspect as sa_inspect
+from sqlalchemy.engine import Connection
 from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
@@ -111,8 +112,10 @@ def submit(db: Session, kind_name: str, params: dict[str, Any] | None, *, user_i
         db.commit()
     except IntegrityError:
         db.rollback()
+        if not idempotency_key:
+            raise
         existing = db.scalars(_BY_KEY, {"user_id": user_id, "key": idempotency_key}).first()
-        if existing is None or not idempotency_key:
+        if existing is None:
             raise
         return _same_request(existing, kind_name, params), False
     try:
@@ -139,7 +142,7 @@ def _same_request(existing: Job, kind_name: str, params: dict[str, Any] | None) 
     return existing
 
 
-def _within_queue_limit(conn, user_id: int) -> None:
+def _within_queue_limit(conn: Connection, user_id: int) -> None:
     """Each user may have at most ``GSE_MAX_QUEUED_JOBS_PER_USER`` jobs waiting (429 past it)."""
     limit = get_settings().max_queued_jobs_per_user
     waiting = conn.execute(_WAITING, {"user_id": user_id}).scalar() or 0
